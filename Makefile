@@ -1,0 +1,36 @@
+# The companion's two set-up commands: `make book` and `make test`.
+SHELL := /bin/bash
+.SHELLFLAGS := -eo pipefail -c
+
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed-from-lock
+PROFILE ?= paper
+
+.PHONY: book test chapters lock clean
+
+# (Re)create the environment when the lock or the project file is newer than it.
+$(STAMP): environment.lock pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --disable-pip-version-check -r environment.lock
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+
+## Execute every chapter with papermill (profile $(PROFILE)) and build the book strictly.
+book: $(STAMP)
+	$(PY) -m dkrc_lib run --profile $(PROFILE)
+	$(PY) -m dkrc_lib build
+
+## The test suite: library tests, every chapter in the quick profile, a strict book build.
+test: $(STAMP)
+	$(PY) -m pytest
+
+## Regenerate environment.lock from the direct requirements in pyproject.toml.
+lock:
+	@test -x .lockenv/bin/pip-compile || ($(PYTHON) -m venv .lockenv && .lockenv/bin/pip install --quiet pip-tools)
+	.lockenv/bin/pip-compile --quiet --strip-extras --allow-unsafe --no-emit-index-url --no-emit-find-links \
+		--output-file environment.lock pyproject.toml
+
+clean:
+	rm -rf book/_build book/chapters

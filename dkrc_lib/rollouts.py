@@ -1,0 +1,133 @@
+"""Rollouts: play games of the pendulum with a controller and record everything.
+
+A *controller* is any object with ``act(obs) -> np.ndarray`` of shape ``(1,)`` and,
+optionally, ``reset()`` (called at the start of each game); a plain callable
+``obs -> action`` is accepted too.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .envs import make_pendulum, obs_to_state, set_state
+from .metrics import is_success
+
+__all__ = ["Trajectory", "rollout", "random_starts", "PAPER_STARTS"]
+
+PAPER_STARTS = {
+    "lowest (pi)": (np.pi, 1.0),
+    "left horizontal (pi/2)": (np.pi / 2, 1.0),
+    "right horizontal (-pi/2)": (-np.pi / 2, 1.0),
+    "close left upright (pi/18)": (np.pi / 18, 1.0),
+    "close right upright (-pi/18)": (-np.pi / 18, 1.0),
+}
+"""The paper's five initial states (theta0, thetadot0) of section 4.1."""
+
+
+@dataclass
+class Trajectory:
+    """One game: the true states before each step, the actions, costs and observations."""
+
+    theta: np.ndarray
+    """Angle before each step (rad, unwrapped as the environment keeps it)."""
+    thetadot: np.ndarray
+    """Angular velocity before each step (rad/s)."""
+    u: np.ndarray
+    """Torque applied at each step (clipped to [-2, 2], N m)."""
+    cost: np.ndarray
+    """The environment's cost of each step (minus its reward)."""
+    obs: np.ndarray
+    """Observation the controller saw before each step (noisy if the env is)."""
+    act_seconds: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Wall time of each ``act`` call."""
+
+    @property
+    def ret(self) -> float:
+        """The game's return (sum of rewards)."""
+        return float(-self.cost.sum())
+
+    @property
+    def success(self) -> bool:
+        """Upright (|th| <= 0.1, |thdot| <= 0.5) at each of the last 20 steps."""
+        return is_success(self.theta, self.thetadot)
+
+    @property
+    def theta_wrapped(self) -> np.ndarray:
+        """Angle in [-pi, pi)."""
+        return ((self.theta + np.pi) % (2 * np.pi)) - np.pi
+
+
+def _as_act(controller):
+    act = getattr(controller, "act", None)
+    if act is None:
+        if not callable(controller):
+            raise TypeError("a controller needs an act(obs) method or must be callable")
+        act = controller
+    return act
+
+
+def rollout(controller, theta0=None, thetadot0=None, *, seed=None, steps=200, env=None, noise=None) -> Trajectory:
+    """Play one game and record it.
+
+    Parameters
+    ----------
+    controller
+        Has ``act(obs)`` (and optionally ``reset()``), or is a callable.
+    theta0, thetadot0
+        Exact initial state; if both are None the environment's random start for
+        ``seed`` is used.
+    seed
+        Seed of the environment's reset (random start, noise).
+    steps
+        Number of steps, at least 1 (Gymnasium's games have 200).
+    env
+        An existing Pendulum environment to reuse; a new one is made otherwise.
+    noise
+        ``(low, high)`` multiplicative observation noise (only when ``env`` is None).
+    """
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+    if (theta0 is None) != (thetadot0 is None):
+        raise ValueError("give both theta0 and thetadot0, or neither")
+    if env is None:
+        env = make_pendulum(noise=noise)
+    elif noise is not None:
+        raise ValueError("noise applies only to an environment made here")
+    act = _as_act(controller)
+    if hasattr(controller, "reset"):
+        controller.reset()
+    obs, _ = env.reset(seed=seed)
+    if theta0 is not None:
+        obs = set_state(env, theta0, thetadot0)
+    base = env.unwrapped
+    th = np.empty(steps)
+    thd = np.empty(steps)
+    us = np.empty(steps)
+    costs = np.empty(steps)
+    observations = np.empty((steps, obs.shape[0]))
+    seconds = np.empty(steps)
+    for t in range(steps):
+        th[t], thd[t] = base.state
+        observations[t] = obs
+        start = time.perf_counter()
+        action = np.asarray(act(obs), dtype=np.float32).reshape(1)
+        seconds[t] = time.perf_counter() - start
+        if not np.isfinite(action).all():
+            raise FloatingPointError(f"controller returned {action} at step {t}")
+        obs, reward, terminated, truncated, _ = env.step(action)
+        us[t] = float(base.last_u)
+        costs[t] = -float(reward)
+        if terminated:
+            raise RuntimeError("Pendulum-v1 does not terminate; unexpected environment")
+    return Trajectory(th, thd, us, costs, observations, seconds)
+
+
+def random_starts(n: int, seed: int) -> list[int]:
+    """``n`` reset seeds derived from ``seed``: the same games for every controller."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    rng = np.random.default_rng([seed, 0x5EED])
+    return [int(s) for s in rng.integers(0, 2**31 - 1, size=n)]

@@ -1,0 +1,73 @@
+import numpy as np
+import pytest
+
+from dkrc_lib import envs
+
+
+def test_set_state_is_exact_and_returns_the_observation():
+    env = envs.make_pendulum(seed=3)
+    obs = envs.set_state(env, 0.3, -0.5)
+    np.testing.assert_allclose(env.unwrapped.state, [0.3, -0.5])
+    np.testing.assert_allclose(obs, [np.cos(0.3), np.sin(0.3), -0.5], rtol=1e-6)
+
+
+def test_set_state_on_a_fresh_environment_resets_it():
+    import gymnasium as gym
+
+    env = gym.make("Pendulum-v1")
+    envs.set_state(env, 1.0, 0.0)
+    env.step(np.array([0.0], dtype=np.float32))  # would raise if never reset
+
+
+def test_numpy_step_matches_the_environment():
+    env = envs.make_pendulum(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        th, thd, u = rng.uniform(-4, 4), rng.uniform(-8, 8), rng.uniform(-3, 3)
+        envs.set_state(env, th, thd)
+        _, reward, *_ = env.step(np.array([u], dtype=np.float32))
+        np.testing.assert_allclose(envs.pendulum_step(th, thd, np.float32(u)), env.unwrapped.state, atol=1e-12)
+        assert -reward == pytest.approx(envs.pendulum_cost(th, thd, np.float32(u)))
+
+
+def test_noise_multiplies_observations_by_a_ratio_in_range():
+    env = envs.make_pendulum(seed=5, noise=(0.6, 1.0))
+    env.reset(seed=5)
+    for _ in range(50):
+        th, thd = env.unwrapped.state
+        obs, *_ = env.step(env.action_space.sample())
+        clean = env.unwrapped._get_obs()
+        ratio = obs / clean
+        assert np.allclose(ratio, ratio[0], rtol=1e-5)  # one ratio for the whole vector
+        assert 0.6 - 1e-6 <= ratio[0] <= 1.0 + 1e-6
+
+
+def test_noise_is_reproducible_with_the_seed():
+    def run():
+        env = envs.make_pendulum(noise=(0.6, 1.0))
+        obs = [env.reset(seed=11)[0]]
+        for _ in range(10):
+            obs.append(env.step(np.array([0.5], dtype=np.float32))[0])
+        return np.array(obs)
+
+    np.testing.assert_array_equal(run(), run())
+
+
+@pytest.mark.parametrize("noise", [(1.0, 0.5), (0.0, 1.0), (-1, 1), (0.6,), "x"])
+def test_bad_noise_is_refused(noise):
+    with pytest.raises(ValueError, match="noise"):
+        envs.make_pendulum(noise=noise)
+
+
+@pytest.mark.parametrize("state", [(0.0, 9.0), (float("nan"), 0.0), (0.0, float("inf"))])
+def test_bad_state_is_refused(state):
+    env = envs.make_pendulum(seed=0)
+    with pytest.raises(ValueError):
+        envs.set_state(env, *state)
+
+
+def test_angle_helpers_round_trip():
+    th = np.linspace(-np.pi + 1e-9, np.pi - 1e-9, 11)
+    back, thd = envs.obs_to_state(envs.state_to_obs(th, 0.5))
+    np.testing.assert_allclose(back, th, atol=1e-12)
+    assert envs.angle_normalize(np.pi + 0.1) == pytest.approx(-np.pi + 0.1)
