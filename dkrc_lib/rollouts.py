@@ -15,7 +15,7 @@ import numpy as np
 from .envs import make_pendulum, obs_to_state, set_state
 from .metrics import is_success
 
-__all__ = ["Trajectory", "rollout", "random_starts", "PAPER_STARTS"]
+__all__ = ["Trajectory", "rollout", "random_starts", "evaluate", "PAPER_STARTS", "EVAL_SEED"]
 
 PAPER_STARTS = {
     "lowest (pi)": (np.pi, 1.0),
@@ -131,3 +131,44 @@ def random_starts(n: int, seed: int) -> list[int]:
         raise ValueError(f"n must be a positive integer, got {n!r}")
     rng = np.random.default_rng([seed, 0x5EED])
     return [int(s) for s in rng.integers(0, 2**31 - 1, size=n)]
+
+
+EVAL_SEED = 2026
+"""Seed of the evaluation games' random starts. The controllers were developed on the
+starts of seeds 0 and 1 (``random_starts(n, 0)``, ``random_starts(n, 1)``), never on these."""
+
+
+def evaluate(controller, episodes: int, seed: int = EVAL_SEED, noise=None, progress: bool = False) -> dict:
+    """Play ``episodes`` games from the random starts of ``seed`` and summarise them.
+
+    Returns
+    -------
+    dict
+        ``returns`` (per game), ``successes``, ``mean``, ``std``, ``ci95`` (half-width
+        of the 95% t-interval of the mean), ``success_rate``, ``median_ms`` and
+        ``p95_ms`` (controller time per step) and ``trajectories``.
+    """
+    from tqdm.auto import tqdm
+
+    from .metrics import mean_ci
+
+    starts = random_starts(episodes, seed)
+    env = make_pendulum(noise=noise)
+    trajs = [rollout(controller, seed=s, env=env) for s in tqdm(starts, desc="games", disable=not progress, leave=False)]
+    returns = np.array([t.ret for t in trajs])
+    succ = np.array([t.success for t in trajs])
+    ms = np.concatenate([t.act_seconds for t in trajs]) * 1e3
+    mean, half = mean_ci(returns)
+    return {
+        "episodes": episodes,
+        "seed": seed,
+        "returns": returns,
+        "successes": succ,
+        "mean": mean,
+        "std": float(returns.std(ddof=1)) if returns.size > 1 else 0.0,
+        "ci95": half,
+        "success_rate": float(succ.mean()),
+        "median_ms": float(np.median(ms)),
+        "p95_ms": float(np.percentile(ms, 95)),
+        "trajectories": trajs,
+    }
