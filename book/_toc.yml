@@ -2,4 +2,6 @@ format: jb-book
 root: intro
 chapters:
   - file: chapters/01_euler_lagrange
+  - file: chapters/02_dkrc_model
+  - file: chapters/03_dkrc_control
   - file: chapters/99_report

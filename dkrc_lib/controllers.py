@@ -15,7 +15,7 @@ name                   what it is
 ``dkrc-lqr``           LQR on that variant's global lifted model
 ``dkrc-mpc``           the best DKRC variant: local models refitted along the plan (LTV MPC),
                        with the environment's angle cost
-``el-mpc``             MPC on the paper's Euler-Lagrange ZOH model (eq. zoh_mat)
+``el-mpc``             MPC on the Euler-Lagrange ZOH model as printed (eq. zoh_mat)
 ``el-lqr``             LQR on the ZOH of the Euler-Lagrange linearisation in (th, thdot)
 ``optimal``            the true-model optimum, dynamic programming on a grid
 =====================  ==================================================================
@@ -30,7 +30,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import artifacts, models
+from . import artifacts, models, paper
 from .dkrc import X_STAR, DKRCConfig, DKRCModel, collect_transitions, train_dkrc
 from .envs import DT, MAX_TORQUE, obs_to_state
 from .local import LocalModel, unit_circle
@@ -286,8 +286,8 @@ CONTROLLERS: dict[str, Spec] = {
                      lambda P, s: LiftedLQR(load_dkrc_model("kept", P, s)), True),
     "dkrc-mpc": Spec("DKRC-local: local least-squares models refitted along the plan, angle cost (best variant)",
                      _build_dkrc_mpc, True),
-    "el-mpc": Spec("MPC on the paper's Euler-Lagrange ZOH model (eq. zoh_mat)",
-                   lambda P, s: StateMPC(*models.pendulum_zoh()), False),
+    "el-mpc": Spec("MPC on the Euler-Lagrange ZOH model as the paper prints it (eq. zoh_mat)",
+                   lambda P, s: StateMPC(paper.matrix("A_d"), paper.matrix("B_d")), False),
     "el-lqr": Spec("LQR on the ZOH of the Euler-Lagrange linearisation in (th, thdot)", _build_el_lqr, False),
     "optimal": Spec("true-model optimum: dynamic programming on a (th, thdot) grid",
                     lambda P, s: DPController(_value_grid(tuple(P.dp_grid))), False),

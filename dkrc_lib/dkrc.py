@@ -279,7 +279,8 @@ def _losses(lift: Lift, obs: torch.Tensor, u: torch.Tensor, cfg: DKRCConfig) -> 
     l2 = cfg.rank_weight * torch.as_tensor(float(rank_deficit), dtype=z.dtype) + cfg.norm_weight * norms
     recon = ((lift.decode(z.reshape(-1, z.shape[-1])) - obs.reshape(-1, 3)) ** 2).sum(-1).mean()
     total = l1 + l2 + cfg.recon_weight * recon
-    out = {"L1": l1, "rank_deficit": torch.tensor(float(rank_deficit)), "norm_AB": norms, "L2": l2, "recon": recon}
+    out = {"L1": l1, "rank_deficit": torch.tensor(float(rank_deficit)), "norm_AB": norms, "L2": l2, "recon": recon,
+           "z_norm": z0.detach().norm(dim=1).mean()}
     if cfg.pred_weight > 0:
         # multi-step prediction of the state by rolling the batch's [A, B] in the lifted space
         zk, pred = z0, []
@@ -405,7 +406,7 @@ def train_dkrc(cfg: DKRCConfig, seed: int = 0, data: Transitions | None = None, 
     After training, [A, B] are refitted on all training transitions in float64,
     and ``C = X psi_N(X)^+`` is computed on them.
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     torch.manual_seed(seed)
     start = time.perf_counter()
@@ -416,6 +417,8 @@ def train_dkrc(cfg: DKRCConfig, seed: int = 0, data: Transitions | None = None, 
     opt = torch.optim.Adam(lift.parameters(), lr=cfg.lr)
     w_obs, w_u = (torch.as_tensor(a) for a in _windows(train, cfg.pred_steps))
     v_obs, v_u = (torch.as_tensor(a) for a in _windows(val, cfg.pred_steps))
+    if w_obs.shape[0] < cfg.batch_size:
+        raise ValueError(f"{w_obs.shape[0]} training windows are fewer than one batch of {cfg.batch_size}")
     gen = torch.Generator().manual_seed(seed)
     history: dict = {}
     epochs = tqdm(range(cfg.epochs), desc="DKRC epochs", disable=not progress, leave=False)

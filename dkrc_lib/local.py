@@ -62,8 +62,8 @@ class LocalModel:
         Weight w_* of the goal as a virtual transition x* -> x* under u = 0 (0: off).
     """
 
-    def __init__(self, data: Transitions, k: int = 64, sigma: float = 0.2, ridge: float = 1.0,
-                 goal_weight: float = 10.0):
+    def __init__(self, data: Transitions, k: int = 128, sigma: float = 0.1, ridge: float = 1e-3,
+                 goal_weight: float = 100.0):
         x0, u, x1 = data.pairs()
         if isinstance(k, bool) or not isinstance(k, int) or not 4 <= k <= len(u):
             raise ValueError(f"k must be an integer in [4, {len(u)}], got {k!r}")

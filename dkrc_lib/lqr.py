@@ -27,6 +27,7 @@ def dlqr(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         Gain, Riccati solution and closed-loop eigenvalues.
     """
     A, B, Q, R = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, Q, R))
+    Q, R = 0.5 * (Q + Q.T), 0.5 * (R + R.T)  # exactly symmetric (C^T Q C is only so up to rounding)
     n, m = B.shape
     if A.shape != (n, n) or Q.shape != (n, n) or R.shape != (m, m):
         raise ValueError(f"shapes do not fit: A {A.shape}, B {B.shape}, Q {Q.shape}, R {R.shape}")

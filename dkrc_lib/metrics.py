@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-__all__ = ["pcc", "pcc_range", "is_success", "SUCCESS_ANGLE", "SUCCESS_SPEED", "SUCCESS_STEPS", "mean_ci"]
+__all__ = ["pcc", "pcc_range", "settling_step", "is_success", "SUCCESS_ANGLE", "SUCCESS_SPEED", "SUCCESS_STEPS", "mean_ci"]
 
 SUCCESS_ANGLE = 0.1
 """A game succeeds when |theta| <= SUCCESS_ANGLE rad ..."""
@@ -81,6 +81,17 @@ def is_success(theta, thetadot) -> bool:
         raise ValueError(f"need two 1-d series of at least {SUCCESS_STEPS} states")
     th = ((theta[-SUCCESS_STEPS:] + np.pi) % (2 * np.pi)) - np.pi
     return bool(np.all(np.abs(th) <= SUCCESS_ANGLE) and np.all(np.abs(thetadot[-SUCCESS_STEPS:]) <= SUCCESS_SPEED))
+
+
+def settling_step(theta, thetadot) -> int | None:
+    """First step from which the state stays upright (|th| <= 0.1 rad, |thdot| <= 0.5 rad/s)
+    to the end of the series; None if it is not upright at the end."""
+    theta = ((np.asarray(theta, dtype=float) + np.pi) % (2 * np.pi)) - np.pi
+    inside = (np.abs(theta) <= SUCCESS_ANGLE) & (np.abs(np.asarray(thetadot, dtype=float)) <= SUCCESS_SPEED)
+    if inside.size == 0 or not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    return 0 if outside.size == 0 else int(outside[-1] + 1)
 
 
 def mean_ci(values, confidence: float = 0.95) -> tuple[float, float]:

@@ -60,7 +60,7 @@ def solve_dp(n_theta: int, n_thetadot: int, n_actions: int = 41, steps: int = 20
     for name, v in (("n_theta", n_theta), ("n_thetadot", n_thetadot), ("n_actions", n_actions), ("steps", steps)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 2:
             raise ValueError(f"{name} must be an integer >= 2, got {v!r}")
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     theta = -np.pi + 2 * np.pi * np.arange(n_theta) / n_theta
     thetadot = np.linspace(-MAX_SPEED, MAX_SPEED, n_thetadot)

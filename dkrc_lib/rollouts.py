@@ -43,6 +43,8 @@ class Trajectory:
     """Observation the controller saw before each step (noisy if the env is)."""
     act_seconds: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Wall time of each ``act`` call."""
+    plans: list | None = None
+    """With ``record_plans``: the controller's plan after each step (``planned_obs()``), or None."""
 
     @property
     def ret(self) -> float:
@@ -69,7 +71,8 @@ def _as_act(controller):
     return act
 
 
-def rollout(controller, theta0=None, thetadot0=None, *, seed=None, steps=200, env=None, noise=None) -> Trajectory:
+def rollout(controller, theta0=None, thetadot0=None, *, seed=None, steps=200, env=None, noise=None,
+            record_plans: bool = False) -> Trajectory:
     """Play one game and record it.
 
     Parameters
@@ -87,6 +90,8 @@ def rollout(controller, theta0=None, thetadot0=None, *, seed=None, steps=200, en
         An existing Pendulum environment to reuse; a new one is made otherwise.
     noise
         ``(low, high)`` multiplicative observation noise (only when ``env`` is None).
+    record_plans
+        Keep the controller's plan (its ``planned_obs()``) after every step.
     """
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
         raise ValueError(f"steps must be a positive integer, got {steps!r}")
@@ -109,6 +114,9 @@ def rollout(controller, theta0=None, thetadot0=None, *, seed=None, steps=200, en
     costs = np.empty(steps)
     observations = np.empty((steps, obs.shape[0]))
     seconds = np.empty(steps)
+    plans = [] if record_plans else None
+    if record_plans and not hasattr(controller, "planned_obs"):
+        raise TypeError("record_plans needs a controller with planned_obs()")
     for t in range(steps):
         th[t], thd[t] = base.state
         observations[t] = obs
@@ -117,12 +125,14 @@ def rollout(controller, theta0=None, thetadot0=None, *, seed=None, steps=200, en
         seconds[t] = time.perf_counter() - start
         if not np.isfinite(action).all():
             raise FloatingPointError(f"controller returned {action} at step {t}")
+        if plans is not None:
+            plans.append(controller.planned_obs())
         obs, reward, terminated, truncated, _ = env.step(action)
         us[t] = float(base.last_u)
         costs[t] = -float(reward)
         if terminated:
             raise RuntimeError("Pendulum-v1 does not terminate; unexpected environment")
-    return Trajectory(th, thd, us, costs, observations, seconds)
+    return Trajectory(th, thd, us, costs, observations, seconds, plans)
 
 
 def random_starts(n: int, seed: int) -> list[int]:
@@ -148,7 +158,7 @@ def evaluate(controller, episodes: int, seed: int = EVAL_SEED, noise=None, progr
         of the 95% t-interval of the mean), ``success_rate``, ``median_ms`` and
         ``p95_ms`` (controller time per step) and ``trajectories``.
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     from .metrics import mean_ci
 

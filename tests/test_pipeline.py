@@ -64,3 +64,17 @@ def test_build_refuses_a_book_with_missing_chapters(tmp_path):
 def test_param_parser():
     assert cli._param("n_checks=100") == ("n_checks", 100)
     assert cli._param("name=abc") == ("name", "abc")
+
+
+def test_cli_evaluate_refuses_bad_input():
+    res = _cli("evaluate", "nope", "--episodes", "2", "--profile", "quick")
+    assert res.returncode == 2 and "unknown controller 'nope'" in res.stderr
+    res = _cli("evaluate", "el-lqr", "--episodes", "0", "--profile", "quick")
+    assert res.returncode == 2 and "positive integer" in res.stderr
+
+
+def test_cli_evaluate_prints_json():
+    res = _cli("evaluate", "el-lqr", "--episodes", "2", "--profile", "quick", "--json")
+    assert res.returncode == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["controller"] == "el-lqr" and out["episodes"] == 2 and 0 <= out["success_rate"] <= 1
