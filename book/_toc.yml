@@ -4,4 +4,7 @@ chapters:
   - file: chapters/01_euler_lagrange
   - file: chapters/02_dkrc_model
   - file: chapters/03_dkrc_control
+  - file: chapters/04_ddpg
+  - file: chapters/05_strategies
+  - file: chapters/06_robustness
   - file: chapters/99_report

@@ -2,24 +2,55 @@
 
 from __future__ import annotations
 
+import hashlib
+from functools import lru_cache
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
 from . import controllers
+from .artifacts import ArtifactError, read_json, write_json
 from .metrics import mean_ci
+from .paths import artifacts_dir, results_dir
 from .profiles import get_profile
 from .rollouts import EVAL_SEED, evaluate
+
+
+@lru_cache(maxsize=1)
+def _code_hash() -> str:
+    """Hash of the library's source: cached evaluations are reused only by the same code."""
+    h = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _artifact_hash(profile: str, name: str, seed: int) -> str:
+    """Hash of the artifacts a controller is loaded from (empty when it has none)."""
+    h = hashlib.sha256()
+    prefix = {"dkrc-faithful-mpc": "dkrc-faithful", "dkrc-faithful-lqr": "dkrc-faithful", "dkrc-global-mpc": "dkrc-kept",
+              "dkrc-lqr": "dkrc-kept", "ddpg": "ddpg-paper", "sb3-ddpg": "ddpg-sb3"}.get(name)
+    if prefix:
+        for suffix in (".json", ".safetensors"):
+            path = artifacts_dir(profile) / f"{prefix}-seed{seed}{suffix}"
+            if path.exists():
+                h.update(path.read_bytes())
+    return h.hexdigest()[:16]
 
 __all__ = ["evaluate_controllers", "summarise"]
 
 
 def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: int = EVAL_SEED,
-                         echo=None) -> tuple[pd.DataFrame, dict]:
+                         echo=None, cache: bool = True) -> tuple[pd.DataFrame, dict]:
     """Evaluate controllers on the same ``episodes`` random starts (of ``eval_seed``).
 
     Learned controllers are evaluated once per training seed (default: the
     profile's ``n_train_seeds``), the others once. Returns a table with one row per
-    (controller, training seed) and the raw results keyed the same way.
+    (controller, training seed) and the raw results keyed the same way (their
+    ``returns`` and ``successes``). With ``cache``, results are kept in
+    ``data/results/<profile>/evaluations/`` and reused by a later chapter of the
+    build only when the library's code and the controller's artifacts are unchanged.
     """
     P = get_profile(profile)
     seeds = list(range(P.n_train_seeds)) if seeds is None else list(seeds)
@@ -33,12 +64,26 @@ def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: i
             if echo:
                 echo(f"evaluating {name} (training seed {s}) on {episodes} games")
             c = controllers.load(name, P.name, s)
-            res = evaluate(c, episodes, eval_seed)
+            key = {"code": _code_hash(), "artifacts": _artifact_hash(P.name, name, s)}
+            path = results_dir(P.name) / "evaluations" / f"{name}-seed{s}-{episodes}games-starts{eval_seed}.json"
+            res = None
+            if cache and path.exists():
+                try:
+                    stored = read_json(path)
+                    if stored.get("key") == key:
+                        res = {k: np.asarray(v) if k in ("returns", "successes") else v for k, v in stored["result"].items()}
+                except ArtifactError:
+                    res = None
+            if res is None:
+                full = evaluate(c, episodes, eval_seed)
+                res = {k: full[k] for k in ("returns", "successes", "mean", "std", "ci95", "success_rate", "median_ms", "p95_ms")}
+                if cache:
+                    write_json(path, {"key": key, "result": res})
             raw[(name, s)] = res
             rows.append({
-                "controller": name, "train seed": s, "mean return": res["mean"], "ci95": res["ci95"],
-                "success rate": res["success_rate"], "median ms/step": res["median_ms"],
-                "p95 ms/step": res["p95_ms"], "train samples": getattr(c, "train_samples", 0),
+                "controller": name, "train seed": s, "mean return": float(res["mean"]), "ci95": float(res["ci95"]),
+                "success rate": float(res["success_rate"]), "median ms/step": float(res["median_ms"]),
+                "p95 ms/step": float(res["p95_ms"]), "train samples": getattr(c, "train_samples", 0),
                 "train seconds": getattr(c, "train_seconds", 0.0),
             })
     return pd.DataFrame(rows), raw

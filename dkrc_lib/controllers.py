@@ -18,6 +18,8 @@ name                   what it is
 ``el-mpc``             MPC on the Euler-Lagrange ZOH model as printed (eq. zoh_mat)
 ``el-lqr``             LQR on the ZOH of the Euler-Lagrange linearisation in (th, thdot)
 ``optimal``            the true-model optimum, dynamic programming on a grid
+``ddpg``               DDPG with the paper's hyperparameters (table my-label)
+``sb3-ddpg``           stable-baselines3 DDPG with the rl-zoo hyperparameters
 =====================  ==================================================================
 """
 
@@ -31,6 +33,7 @@ from typing import Callable
 import numpy as np
 
 from . import artifacts, models, paper
+from .ddpg import DDPGConfig, DDPGPolicy, train_ddpg
 from .dkrc import X_STAR, DKRCConfig, DKRCModel, collect_transitions, train_dkrc
 from .envs import DT, MAX_TORQUE, obs_to_state
 from .local import LocalModel, unit_circle
@@ -55,6 +58,9 @@ __all__ = [
     "StateMPC",
     "angle_stage_cost",
     "local_dkrc_data",
+    "ddpg_config",
+    "load_ddpg",
+    "train_missing",
 ]
 
 OBS_Q = np.diag([1.0, 1.0, 0.1])
@@ -101,6 +107,73 @@ def load_dkrc_model(variant: str, profile: str | Profile = "paper", seed: int = 
     model = train_dkrc(cfg, seed=seed, progress=progress)
     model.save(stem)
     return model
+
+
+def ddpg_config(profile: str | Profile) -> DDPGConfig:
+    """The paper's DDPG settings at a profile's scale (``learning_starts`` at most half the steps)."""
+    P = get_profile(profile)
+    return DDPGConfig(total_steps=P.ddpg_steps, learning_starts=min(1_000, P.ddpg_steps // 2),
+                      eval_every=max(P.ddpg_steps // 10, 1))
+
+
+def load_ddpg(variant: str, profile: str | Profile = "paper", seed: int = 0, progress: bool = False) -> DDPGPolicy:
+    """Load (training and saving it first if there is none) a DDPG policy: ``"paper"`` or ``"sb3"``."""
+    P = get_profile(profile)
+    _check_seed(seed)
+    if variant not in ("paper", "sb3"):
+        raise ValueError(f"unknown DDPG variant {variant!r}; choose 'paper' or 'sb3'")
+    stem = artifacts_dir(P.name) / f"ddpg-{variant}-seed{seed}"
+    cfg = ddpg_config(P) if variant == "paper" else None
+    if stem.with_suffix(".json").exists():
+        try:
+            policy = DDPGPolicy.load(stem, cfg=cfg, seed=seed)
+        except artifacts.ArtifactError as err:
+            raise artifacts.ArtifactError(f"{err}\n(delete {stem}.* to retrain it)") from None
+        if variant == "sb3" and policy.cfg.total_steps != P.sb3_steps:
+            raise artifacts.ArtifactError(f"{stem}: trained for {policy.cfg.total_steps} steps, the profile asks "
+                                          f"for {P.sb3_steps}\n(delete {stem}.* to retrain it)")
+        return policy
+    if variant == "paper":
+        policy = train_ddpg(cfg, seed=seed, progress=progress)
+    else:
+        from .sb3 import train_sb3_ddpg
+
+        policy = train_sb3_ddpg(P.sb3_steps, seed=seed, eval_every=max(P.sb3_steps // 10, 1), progress=progress)
+    policy.save(stem)
+    return policy
+
+
+def _train_one(args):
+    kind, variant, profile, seed = args
+    if kind == "dkrc":
+        load_dkrc_model(variant, profile, seed)
+    else:
+        load_ddpg(variant, profile, seed)
+    return seed
+
+
+def train_missing(kind: str, variant: str, profile: str | Profile, seeds, workers: int = 2) -> None:
+    """Train (in ``workers`` processes) the artifacts of these seeds that do not exist yet.
+
+    Each seed's training is independent and deterministic, so running them side by
+    side gives the same artifacts as running them one after the other.
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    P = get_profile(profile)
+    if kind not in ("dkrc", "ddpg"):
+        raise ValueError(f"kind must be 'dkrc' or 'ddpg', got {kind!r}")
+    prefix = "dkrc" if kind == "dkrc" else "ddpg"
+    todo = [s for s in seeds if not (artifacts_dir(P.name) / f"{prefix}-{variant}-seed{s}.json").exists()]
+    if not todo:
+        return
+    if workers <= 1 or len(todo) == 1:
+        for s in todo:
+            _train_one((kind, variant, P.name, s))
+        return
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+        list(pool.map(_train_one, [(kind, variant, P.name, s) for s in todo]))
 
 
 def _check_seed(seed):
@@ -291,6 +364,8 @@ CONTROLLERS: dict[str, Spec] = {
     "el-lqr": Spec("LQR on the ZOH of the Euler-Lagrange linearisation in (th, thdot)", _build_el_lqr, False),
     "optimal": Spec("true-model optimum: dynamic programming on a (th, thdot) grid",
                     lambda P, s: DPController(_value_grid(tuple(P.dp_grid))), False),
+    "ddpg": Spec("DDPG with the paper's hyperparameters (table my-label)", lambda P, s: load_ddpg("paper", P, s), True),
+    "sb3-ddpg": Spec("stable-baselines3 DDPG with the rl-zoo hyperparameters", lambda P, s: load_ddpg("sb3", P, s), True),
 }
 
 

@@ -31,6 +31,10 @@ import torch
 from torch import nn
 
 from . import artifacts
+
+# The networks here are small: on a 2-core machine torch's intra-op threads cost far more than
+# they give (measured: 85 ms against 6 ms per DDPG step), so the library runs torch single-threaded.
+torch.set_num_threads(1)
 from .envs import MAX_SPEED, MAX_TORQUE, make_pendulum, set_state, state_to_obs
 
 __all__ = [
