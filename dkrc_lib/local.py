@@ -82,12 +82,13 @@ class LocalModel:
         dist, idx = self._tree.query(_features(xq), k=self.k)
         w = np.exp(-0.5 * (dist / self.sigma) ** 2)
         P, Y = self._phi[idx], self._y[idx]  # (h, k, 5), (h, k, 3)
-        G = np.einsum("hs,hsi,hsj->hij", w, P, P) + self.ridge * np.eye(5)
+        Pw = P * w[:, :, None]
+        G = np.matmul(Pw.transpose(0, 2, 1), P) + self.ridge * np.eye(5)
         if self.goal_weight:
             # the virtual transition e = 0, u = 0 -> e' = 0: regressor [0, 0, 0, 0, 1], target 0
             w_goal = self.goal_weight * np.exp(-0.5 * (np.linalg.norm(_features(xq) - _features(X_STAR), axis=1) / self.sigma) ** 2)
             G[:, 4, 4] += w_goal
-        V = np.einsum("hs,hsi,hsj->hij", w, Y, P) + self.ridge * self.M_global
+        V = np.matmul(Y.transpose(0, 2, 1), Pw) + self.ridge * self.M_global
         M = np.linalg.solve(G, V.transpose(0, 2, 1)).transpose(0, 2, 1)  # (h, 3, 5)
         return M[:, :, :3], M[:, :, 3:4], M[:, :, 4]
 
