@@ -35,9 +35,9 @@ import numpy as np
 from . import artifacts, models, paper
 from .ddpg import DDPGConfig, DDPGPolicy, train_ddpg
 from .dkrc import X_STAR, DKRCConfig, DKRCModel, collect_transitions, train_dkrc
-from .envs import DT, MAX_TORQUE, obs_to_state
+from .envs import DT, MAX_TORQUE
 from .local import LocalModel, unit_circle
-from .lqr import dlqr
+from .lqr import AngleLQR, dlqr
 from .mpc import MPC
 from .optimal import DPController, solve_dp
 from .paths import artifacts_dir
@@ -298,17 +298,6 @@ class StateMPC(_Base):
         return np.array([self.mpc.solve(np.asarray(obs, dtype=float) - X_STAR)], dtype=np.float32)
 
 
-class AngleLQRController(_Base):
-    """``u = clip(-K [wrap(th), thdot])``."""
-
-    def __init__(self, K):
-        self.K = np.asarray(K, dtype=float).reshape(1, 2)
-
-    def act(self, obs):
-        th, thd = obs_to_state(obs)
-        return np.clip(-self.K @ np.array([th, thd]), -MAX_TORQUE, MAX_TORQUE).astype(np.float32)
-
-
 @lru_cache(maxsize=4)
 def _value_grid(shape: tuple[int, int]):
     return solve_dp(*shape, n_actions=41, steps=200)
@@ -336,7 +325,7 @@ def _build_dkrc_mpc(P, seed):
 
 def _build_el_lqr(P, seed):
     K, _, _ = dlqr(*_el_theta_model(), np.diag([1.0, 0.1]), [[OBS_R]])
-    return AngleLQRController(K)
+    return AngleLQR(K)
 
 
 @dataclass(frozen=True)

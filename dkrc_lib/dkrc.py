@@ -346,15 +346,6 @@ class DKRCModel:
         """Environment transitions used for training (training and validation episodes)."""
         return int(self.history.get("n_train", 0) + self.history.get("n_val", 0))
 
-    def predict_obs(self, obs0, us) -> np.ndarray:
-        """Predict observations from ``obs0`` under the torques ``us`` (k steps -> (k, 3))."""
-        z = self.lift_obs(obs0)
-        out = []
-        for u in np.asarray(us, dtype=float).reshape(-1):
-            z = self.A @ z + self.B[:, 0] * u
-            out.append(self.C_z @ z + X_STAR)
-        return np.array(out)
-
     # -- artifacts ---------------------------------------------------------------
     def save(self, stem: str | Path) -> Path:
         """Write the model as ``stem.safetensors`` + ``stem.json`` (atomically)."""

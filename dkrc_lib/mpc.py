@@ -30,18 +30,9 @@ import numpy as np
 
 from .lqr import dlqr
 
-__all__ = ["MPC", "psd_factor"]
+__all__ = ["MPC"]
 
 _OK = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
-
-
-def psd_factor(P: np.ndarray) -> np.ndarray:
-    """L with L^T L = P for a symmetric positive semi-definite P (small negative eigenvalues clipped)."""
-    P = 0.5 * (P + P.T)
-    w, V = np.linalg.eigh(P)
-    w = np.clip(w, 0.0, None)
-    keep = w > 1e-12 * max(w.max(), 1e-300)
-    return (V[:, keep] * np.sqrt(w[keep])).T
 
 
 class MPC:
