@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_mpc.py [--profile paper] [--games 5] [--json]
 
 For each MPC controller: the median and 95th-percentile time of one ``act`` call,
-the share spent inside the QP solver (OSQP's own solve time) against cvxpy's and
+the share spent inside the QP solver (the solver's own solve time) against cvxpy's and
 the controller's own work (lifting, local fits, condensing), and a game's wall time.
 """
 
@@ -15,14 +15,15 @@ import time
 
 import numpy as np
 
-from dkrc_lib import controllers, rollouts
-from dkrc_lib.profiles import profile_names
+from dkrc_lib import registry
+from dkrc_lib.book.profiles import profile_names
+from dkrc_lib.evaluate import rollouts
 
-MPC_CONTROLLERS = ["dkrc-faithful-mpc", "dkrc-global-mpc", "dkrc-mpc", "el-mpc"]
+MPC_CONTROLLERS = ["dkrc-faithful-mpc", "dkrc-state-kept-mpc", "dkrc-mpc", "el-mpc"]
 
 
 def bench(name: str, profile: str, games: int) -> dict:
-    c = controllers.load(name, profile, 0)
+    c = registry.load(name, profile, 0)
     per_step, solver, walls = [], [], []
     for seed in rollouts.random_starts(games, rollouts.EVAL_SEED):
         c.reset()

@@ -7,4 +7,5 @@ chapters:
   - file: chapters/04_ddpg
   - file: chapters/05_strategies
   - file: chapters/06_robustness
+  - file: chapters/08_sample_efficiency
   - file: chapters/99_report

@@ -1,9 +1,32 @@
 """dkrc_lib: the helper library of the companion to Hao & Han (2020).
 
-Modules, by topic: ``envs`` (Gymnasium's pendulum), ``models`` (Euler-Lagrange
-models and ZOH), ``metrics``, ``paper`` (transcribed values and claims),
-``ledger`` (what each chapter measured), ``artifacts`` (safe I/O),
-``profiles`` (run scales), ``pipeline`` (notebooks -> book), ``plots``.
+The folders show the architecture, from the bottom up (a lower layer never imports
+a higher one):
+
+``config``, ``artifacts``
+    configuration base and argument checks; atomic writes and safe loads (JSON, safetensors).
+``envs``
+    what is controlled: ``pendulum`` (Gymnasium's Pendulum-v1, its exact update and cost),
+    ``noise`` (multiplicative observation noise).
+``models``
+    what is known: ``euler_lagrange`` (the equation of motion, its linearisations and ZOH),
+    ``costs`` (the environment's cost as quadratic weights).
+``evaluate``
+    playing games and measuring them: ``rollouts``, ``metrics``, ``analysis``.
+``learn``
+    what is learned: ``transitions`` (data), ``dkrc`` (the lift and its training), ``ddpg``,
+    ``sb3`` (stable-baselines3 agents), ``nets`` (the MLP builder).
+``control``
+    how to act: ``mpc``, ``lqr``, ``local`` (local models), ``optimal`` (dynamic programming),
+    ``policies`` (every controller as a policy).
+``book``
+    the book's machinery: ``profiles``, ``paths``, ``paper`` (transcribed values and claims),
+    ``ledger``, ``parameters``, ``pipeline`` (papermill, then Jupyter Book), ``plots``.
+``registry``, ``comparison``, ``sweep``
+    controllers by name, trained or loaded; every controller on the same games; sweeps over
+    seeds and settings, serially or on Ray.
+``cli``
+    ``python -m dkrc_lib {chapters,run,evaluate,sweep,build}``.
 """
 
 __version__ = "0.1.0"

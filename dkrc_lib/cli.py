@@ -1,4 +1,4 @@
-"""Command line: ``python -m dkrc_lib {chapters,run,evaluate,build} ...``."""
+"""Command line: ``python -m dkrc_lib {chapters,run,evaluate,sweep,build} ...``."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import argparse
 import ast
 import sys
 
-from .profiles import profile_names
+from .book.profiles import profile_names
+from .config import RunError, check_int
 
 __all__ = ["main"]
 
@@ -23,32 +24,32 @@ def _param(text: str):
     return name, value
 
 
-def _nonneg_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
-    return value
+def _int_at_least(minimum: int):
+    words = "a positive integer" if minimum == 1 else "a non-negative integer"
+
+    def parse(text: str) -> int:
+        try:
+            return check_int("value", int(text), minimum=minimum)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {words}, got {text!r}") from None
+
+    parse.__name__ = words  # argparse names the type in its messages
+    return parse
 
 
-def _positive_int(text: str) -> int:
-    value = _nonneg_int(text)
-    if value == 0:
-        raise argparse.ArgumentTypeError("expected a positive integer, got 0")
-    return value
+_nonneg_int, _positive_int = _int_at_least(0), _int_at_least(1)
 
 
 def _evaluate(args) -> None:
     import json
 
-    from . import controllers, rollouts
+    from . import registry
+    from .evaluate import rollouts
 
-    if args.name not in controllers.names():
-        raise ValueError(f"unknown controller {args.name!r}; choose from {', '.join(controllers.names())}")
+    if args.name not in registry.names():
+        raise ValueError(f"unknown controller {args.name!r}; choose from {', '.join(registry.names())}")
     seed = rollouts.EVAL_SEED if args.seed is None else args.seed
-    controller = controllers.load(args.name, args.profile, args.train_seed)
+    controller = registry.load(args.name, args.profile, args.train_seed)
     res = rollouts.evaluate(controller, args.episodes, seed, progress=not args.json)
     summary = {
         "controller": args.name, "profile": args.profile, "train_seed": args.train_seed,
@@ -65,6 +66,35 @@ def _evaluate(args) -> None:
         print(f"  return       {res['mean']:.1f} +- {res['std']:.1f} (95% CI of the mean +- {res['ci95']:.1f})")
         print(f"  success rate {100 * res['success_rate']:.0f}%")
         print(f"  controller   {res['median_ms']:.2f} ms per step (median), {res['p95_ms']:.2f} ms (95th percentile)")
+
+
+def _setting(text: str):
+    """Parse ``NAME=V1,V2,...`` (integers) for ``sweep --set``."""
+    name, sep, raw = text.partition("=")
+    if not sep or not name.isidentifier() or not raw:
+        raise argparse.ArgumentTypeError(f"expected NAME=V1,V2,..., got {text!r}")
+    try:
+        values = [int(v) for v in raw.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"the values of {name} must be integers, got {raw!r}") from None
+    return name, values
+
+
+def _sweep(args) -> None:
+    import json
+
+    from . import sweep
+
+    values = dict(args.set)
+    echo = (lambda line: print(line, file=sys.stderr, flush=True))
+    rows = sweep.run_sweep(args.controller, args.profile, args.seeds, values, args.episodes, args.engine,
+                           args.address, echo=echo)
+    path = sweep.save_rows(rows, args.profile)
+    if args.json:
+        print(json.dumps(rows, indent=2, default=float))
+    else:
+        print(sweep.format_table(rows))
+        print(f"rows saved to {path}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -84,12 +114,24 @@ def build_parser() -> argparse.ArgumentParser:
     )
 
     ev = sub.add_parser("evaluate", help="evaluate a controller on games from random starts")
-    ev.add_argument("name", help="controller name (see dkrc_lib.controllers)")
+    ev.add_argument("name", help="controller name (see dkrc_lib.registry)")
     ev.add_argument("--episodes", type=_positive_int, default=100)
     ev.add_argument("--seed", type=_nonneg_int, default=None, help="seed of the random starts (default: the book's evaluation seed)")
     ev.add_argument("--train-seed", type=_nonneg_int, default=0, help="training seed of a learned controller")
     ev.add_argument("--profile", choices=profile_names(), default="paper")
     ev.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+    sw = sub.add_parser("sweep", help="evaluate a controller over training seeds and settings (serially or on Ray)")
+    sw.add_argument("controller", help="controller name (see dkrc_lib.registry)")
+    sw.add_argument("--profile", choices=profile_names(), default="paper")
+    sw.add_argument("--seeds", type=_nonneg_int, nargs="+", required=True, metavar="S", help="training seeds")
+    sw.add_argument("--set", type=_setting, action="append", default=[], metavar="NAME=V1,V2",
+                    help="a setting and its values (repeatable): lift_dim, transitions, horizon, steps")
+    sw.add_argument("--episodes", type=_positive_int, default=None,
+                    help="evaluation games per task (default: the profile's)")
+    sw.add_argument("--engine", choices=("serial", "ray"), default="serial")
+    sw.add_argument("--address", default=None, help="address HOST:PORT of an existing Ray cluster")
+    sw.add_argument("--json", action="store_true", help="print the rows as a JSON list (and nothing else) on stdout")
 
     build = sub.add_parser("build", help="build the Jupyter Book strictly")
     build.add_argument("--book-dir", default=None)
@@ -99,8 +141,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from . import pipeline
     from .artifacts import ArtifactError
+    from .book import pipeline
 
     book_dir = args.book_dir if getattr(args, "book_dir", None) else pipeline.BOOK_DIR
     try:
@@ -108,16 +150,16 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(pipeline.chapters()))
         elif args.command == "run":
             extra = dict(args.param)
-            for reserved in ("profile", "seed"):
-                if reserved in extra:
-                    raise ValueError(f"set {reserved} with --{reserved}, not -p")
             pipeline.run_chapters(args.chapters, args.profile, book_dir, seed=args.seed, extra=extra)
         elif args.command == "evaluate":
             _evaluate(args)
+        elif args.command == "sweep":
+            _sweep(args)
         elif args.command == "build":
             index = pipeline.build_book(book_dir, strict=not args.no_strict)
             print(f"The book is at {index}")
-    except (ValueError, FileNotFoundError, pipeline.ChapterFailed, ArtifactError) as err:
+    except (ValueError, FileNotFoundError, pipeline.ChapterFailed, pipeline.BuildFailed, ArtifactError,
+            RunError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     return 0

@@ -1,8 +1,11 @@
+"""DDPG as the paper states it (dkrc_lib.learn.ddpg)."""
+
 import numpy as np
 import pytest
 import torch
 
-from dkrc_lib import artifacts, controllers, ddpg, rollouts
+from dkrc_lib import artifacts, registry
+from dkrc_lib.learn import ddpg
 
 
 def test_soft_update_is_the_papers_formula():
@@ -20,49 +23,72 @@ def test_replay_buffer_wraps_around():
     assert buf.size == 3
     assert sorted(buf.r[:, 0].tolist()) == [2.0, 3.0, 4.0]
     x, u, r, x1 = buf.sample(8, np.random.default_rng(0))
-    assert x.shape == (8, 3) and torch.all(x1[:, 0] == x[:, 0] + 1)
+    assert x.shape == (8, 3) and torch.all(x1[:, 0] == x[:, 0] + 1) and torch.all(r[:, 0] == x[:, 0])
+
+
+def test_ou_noise_follows_its_recursion_and_resets():
+    n = ddpg.OUNoise(sigma=0.2, theta=0.15, rng=np.random.default_rng(0))
+    draws = np.random.default_rng(0).normal(size=3)
+    expected, state = [], 0.0
+    for d in draws:
+        state = state - 0.15 * state + 0.2 * d
+        expected.append(state)
+    np.testing.assert_allclose([n(), n(), n()], expected)
+    n.reset()
+    assert n.state == 0.0
+
+
+def test_actor_and_critic_shapes():
+    actor, critic = ddpg.Actor((8, 4)), ddpg.Critic((8, 4))
+    x = torch.zeros(5, 3)
+    a = actor(x)
+    assert a.shape == (5, 1) and torch.all(a.abs() <= 1)
+    assert critic(x, a).shape == (5, 1)
 
 
 def test_tiny_training_is_deterministic_and_round_trips(tmp_path):
-    cfg = ddpg.DDPGConfig(total_steps=300, learning_starts=100, batch_size=16, hidden=(16, 16), eval_every=150, eval_games=1)
+    cfg = ddpg.DDPGConfig(total_steps=300, learning_starts=100, batch_size=16, hidden=(16, 16), eval_every=150,
+                          eval_games=1)
     p1 = ddpg.train_ddpg(cfg, seed=2)
     p2 = ddpg.train_ddpg(cfg, seed=2)
     obs = np.array([0.0, 1.0, 0.5], dtype=np.float32)
     np.testing.assert_array_equal(p1.act(obs), p2.act(obs))  # same seed, same numbers
-    assert p1.history["eval_steps"] == [150, 300] and len(p1.history["episode_returns"]) == 1
-    assert abs(p1.act(obs)[0]) <= 2.0
+    assert p1.act(obs)[0] != ddpg.train_ddpg(cfg, seed=3).act(obs)[0]
+    assert p1.history["eval_steps"] == [150, 300] and p1.history["episode_steps"] == [200]
+    assert len(p1.history["critic_loss"]) == 2 and all(np.isfinite(p1.history["critic_loss"]))
+    assert abs(p1.act(obs)[0]) <= 2.0 and p1.train_samples == 300
     stem = p1.save(tmp_path / "p")
     back = ddpg.DDPGPolicy.load(stem, cfg=cfg, seed=2)
     np.testing.assert_array_equal(back.act(obs), p1.act(obs))
-    with pytest.raises(artifacts.ArtifactError, match="config"):
+    assert back.cfg == cfg and back.history == p1.history
+    with pytest.raises(artifacts.ArtifactError, match="config is"):
         ddpg.DDPGPolicy.load(stem, cfg=cfg.replace(gamma=0.99))
+    with pytest.raises(artifacts.ArtifactError, match="seed is 2, expected 0"):
+        ddpg.DDPGPolicy.load(stem, seed=0)
 
 
-@pytest.mark.parametrize("field, value", [("total_steps", 0), ("gamma", 1.0), ("tau", 0.0), ("noise", "pink"), ("critic_lr", -1.0), ("learning_starts", -1)])
-def test_config_refuses_bad_values(field, value):
-    with pytest.raises(ValueError):
-        ddpg.DDPGConfig(**{field: value})
-
-
-def test_sb3_actor_copy_acts_like_sb3():
-    import gymnasium as gym
-    from stable_baselines3 import DDPG
-
-    from dkrc_lib import sb3
-
-    model = DDPG("MlpPolicy", gym.make("Pendulum-v1"), policy_kwargs={"net_arch": [400, 300]}, seed=0, device="cpu")
-    actor = sb3.actor_from_sb3(model)
+def test_policy_acts_with_twice_the_actor_and_refuses_bad_observations():
+    actor = ddpg.Actor((4,))
+    with torch.no_grad():
+        for p in actor.parameters():
+            p.zero_()
+        actor.net[-2].bias.fill_(0.5)  # tanh(0.5) whatever the observation
     policy = ddpg.DDPGPolicy(actor, ddpg.DDPGConfig(), {}, 0.0, 0)
-    for obs in np.random.default_rng(0).uniform(-1, 1, size=(5, 3)).astype(np.float32):
-        expected, _ = model.predict(obs, deterministic=True)
-        np.testing.assert_allclose(policy.act(obs), expected, atol=1e-5)
+    out = policy.act(np.array([1.0, 0.0, 0.0]))
+    assert out.dtype == np.float32 and out.shape == (1,)
+    assert out[0] == pytest.approx(2 * np.tanh(0.5), rel=1e-6)
+    with pytest.raises(ValueError, match=r"expected an observation of shape \(3,\), got \(2,\)"):
+        policy.act(np.zeros(2))
 
 
-def test_ddpg_controllers_load_and_train_once(data_dir):
-    c = controllers.load("ddpg", "quick", 0)
-    assert c.train_samples == 600 and (data_dir / "artifacts" / "quick" / "ddpg-paper-seed0.json").exists()
-    again = controllers.load("ddpg", "quick", 0)
+def test_ddpg_controllers_load_and_train_once(tiny_profile, data_dir, monkeypatch):
+    c = registry.load("ddpg", "tiny", 0)
+    assert c.name == "ddpg" and c.train_samples == 100
+    assert (data_dir / "artifacts" / "tiny" / "ddpg-paper-seed0.json").exists()
+    assert c.cfg == registry.ddpg_config("tiny") and c.cfg.learning_starts == 50
+    monkeypatch.setattr(ddpg, "train_ddpg", lambda *a, **k: pytest.fail("retrained an existing artifact"))
+    again = registry.load("ddpg", "tiny", 0)
     obs = np.array([1.0, 0.0, 0.0], dtype=np.float32)
     np.testing.assert_array_equal(c.act(obs), again.act(obs))
-    with pytest.raises(ValueError, match="variant"):
-        controllers.load_ddpg("td3", "quick", 0)
+    with pytest.raises(ValueError, match="(?i)unknown ddpg variant 'td3'"):
+        registry.load_ddpg("td3", "tiny", 0)

@@ -1,8 +1,19 @@
+"""The DKRC lift, its losses and its training (dkrc_lib.learn.dkrc)."""
+
 import numpy as np
 import pytest
 import torch
 
-from dkrc_lib import artifacts, controllers, dkrc, local, rollouts
+from dkrc_lib import artifacts, envs
+from dkrc_lib.learn import dkrc
+from dkrc_lib.learn.dkrc import DKRCConfig, Lift
+from dkrc_lib.learn.transitions import Transitions, collect_transitions
+
+X_STAR = envs.GOAL_OBS
+
+
+def _num(t: torch.Tensor) -> float:
+    return float(t.detach())
 
 
 def test_least_squares_recovers_a_linear_system():
@@ -18,134 +29,213 @@ def test_least_squares_recovers_a_linear_system():
     # and differentiably, in torch, to the same values
     A_t, B_t = dkrc.fit_lifted_model(*(torch.as_tensor(a) for a in (Z0, U, Z1)))
     np.testing.assert_allclose(A_t.numpy(), A, atol=1e-8)
+    np.testing.assert_allclose(B_t.numpy(), B, atol=1e-8)
 
 
-def test_collected_data_follow_the_environment():
-    data = dkrc.collect_transitions(40, 20, seed=3)
-    assert data.obs.shape == (2, 21, 3) and data.u.shape == (2, 20, 1)
-    from dkrc_lib import envs
-
-    th, thd = envs.obs_to_state(data.obs[:, :-1])
-    th1, thd1 = envs.pendulum_step(th, thd, data.u[..., 0])
-    np.testing.assert_allclose(envs.state_to_obs(th1, thd1), data.obs[:, 1:], atol=1e-12)
-    assert np.abs(data.u).max() <= 2.0
-    again = dkrc.collect_transitions(40, 20, seed=3)
-    np.testing.assert_array_equal(again.obs, data.obs)  # same seed, same data
-    with pytest.raises(ValueError, match="multiple"):
-        dkrc.collect_transitions(45, 20, seed=0)
-    with pytest.raises(ValueError, match="starts"):
-        dkrc.collect_transitions(40, 20, seed=0, starts="everywhere")
+def test_ctrb_rank_of_known_pairs():
+    A = np.diag([0.9, 0.8, 0.7])
+    assert dkrc.ctrb_rank(A, np.array([[1.0], [0.0], [0.0]])) == 1  # only the first mode is reached
+    assert dkrc.ctrb_rank(A, np.ones((3, 1))) == 3  # distinct modes, all reached
+    assert dkrc.ctrb_rank(np.eye(3), np.ones((3, 1))) == 1  # repeated eigenvalue: one input reaches one direction
 
 
-@pytest.mark.parametrize("field, value", [("lift_dim", 0), ("epochs", -1), ("batch_size", 2.5), ("val_fraction", 1.0), ("lr", 0.0), ("starts", "x")])
-def test_config_refuses_bad_values(field, value):
-    with pytest.raises(ValueError):
-        dkrc.DKRCConfig(**{field: value})
+# -- the losses on an exactly linear lifted system ---------------------------------------------------
+
+def _identity_lift(cfg: DKRCConfig) -> Lift:
+    """A lift whose psi is linear and the identity on x: z = x - x* (lift_dim 3, no hidden layer)."""
+    assert cfg.hidden == () and cfg.lift_dim == 3
+    lift = Lift(cfg).double()
+    with torch.no_grad():
+        lift.psi[0].weight.copy_(torch.diag(1 / lift.scale))  # psi(x * scale) = x
+        lift.psi[0].bias.zero_()
+    return lift
+
+
+def _linear_windows(A, B, n, steps, u_scale, seed=0):
+    """Windows of the linear system e' = A e + B u in e = x - x*: obs (n, steps+1, 3), u (n, steps, 1)."""
+    rng = np.random.default_rng(seed)
+    e = rng.normal(size=(n, 3))
+    u = u_scale * rng.uniform(-2, 2, size=(n, steps, 1))
+    obs = [e]
+    for k in range(steps):
+        obs.append(obs[-1] @ A.T + u[:, k] @ B.T)
+    obs = np.stack(obs, axis=1) + X_STAR
+    return torch.as_tensor(obs), torch.as_tensor(u)
+
+
+A_LIN = np.array([[0.9, 0.0, 0.0], [0.0, 0.8, 0.0], [0.0, 0.0, 0.7]])
+B_ONE_MODE = np.array([[1.0], [0.0], [0.0]])  # ctrb rank 1
+
+
+def test_lift_with_identity_psi_is_x_minus_the_goal():
+    cfg = DKRCConfig(lift_dim=3, hidden=())
+    lift = _identity_lift(cfg)
+    x = torch.tensor([[0.6, 0.8, 2.0], [1.0, 0.0, 0.0]], dtype=torch.float64)
+    torch.testing.assert_close(lift(x), x - lift.x_star)
+
+
+def test_l1_is_zero_on_autonomous_linear_data_and_not_with_inputs():
+    cfg = DKRCConfig(lift_dim=3, hidden=())
+    lift = _identity_lift(cfg)
+    obs, u = _linear_windows(A_LIN, B_ONE_MODE, 64, 1, u_scale=0.0)
+    out = dkrc.dkrc_losses(lift, obs, u, cfg)
+    assert _num(out["L1"]) == pytest.approx(0.0, abs=1e-10)
+    # K = Z1 Z0^+ has no input: torques the data do not explain by z0 leave a residual
+    obs, u = _linear_windows(A_LIN, B_ONE_MODE, 64, 1, u_scale=1.0)
+    assert _num(dkrc.dkrc_losses(lift, obs, u, cfg)["L1"]) > 0.1
+
+
+def test_l2_is_the_rank_deficit_plus_the_norms():
+    cfg = DKRCConfig(lift_dim=3, hidden=(), rank_weight=0.5, norm_weight=2.0)
+    lift = _identity_lift(cfg)
+    obs, u = _linear_windows(A_LIN, B_ONE_MODE, 64, 1, u_scale=1.0)
+    out = dkrc.dkrc_losses(lift, obs, u, cfg)
+    # the batch's [A, B] is the true one, ctrb rank 1, so N - rank = 2; ||A||_1 = 0.9, ||B||_1 = 1
+    assert _num(out["rank_deficit"]) == 2.0
+    assert _num(out["norm_AB"]) == pytest.approx(1.9, abs=1e-9)
+    assert _num(out["L2"]) == pytest.approx(0.5 * 2 + 2.0 * 1.9, abs=1e-9)
+    # a controllable pair has no deficit
+    obs, u = _linear_windows(A_LIN, np.ones((3, 1)), 64, 1, u_scale=1.0)
+    assert _num(dkrc.dkrc_losses(lift, obs, u, cfg)["rank_deficit"]) == 0.0
+
+
+def test_total_loss_adds_its_terms_with_their_weights():
+    cfg = DKRCConfig(lift_dim=3, hidden=(), recon_weight=3.0)
+    lift = _identity_lift(cfg)
+    obs, u = _linear_windows(A_LIN, B_ONE_MODE, 64, 1, u_scale=1.0)
+    out = dkrc.dkrc_losses(lift, obs, u, cfg)
+    assert "pred" not in out  # pred_weight 0: the paper's losses only
+    assert _num(out["total"]) == pytest.approx(_num(out["L1"] + out["L2"] + 3.0 * out["recon"]), rel=1e-12)
+    # the reconstruction loss is the decoder's squared error, by hand
+    z = lift(obs.reshape(-1, 3))
+    recon = ((lift.decode(z) - obs.reshape(-1, 3)) ** 2).sum(-1).mean()
+    assert _num(out["recon"]) == pytest.approx(_num(recon), rel=1e-12)
+
+
+def test_multi_step_prediction_loss_is_zero_on_linear_data_with_the_state_kept():
+    cfg = DKRCConfig(lift_dim=3, hidden=(), keep_state=True, pred_steps=5, pred_weight=1.0)
+    lift = Lift(cfg).double()
+    with torch.no_grad():  # psi linear: z = [e, W e] is a linear lift of a linear system
+        lift.psi[0].bias.zero_()
+    obs, u = _linear_windows(A_LIN, np.ones((3, 1)), 64, 5, u_scale=1.0)
+    out = dkrc.dkrc_losses(lift, obs, u, cfg)
+    assert _num(out["pred"]) == pytest.approx(0.0, abs=1e-12)
+    # a nonlinear system is not predicted exactly by the same lift
+    data = collect_transitions(320, 20, seed=0)
+    w_obs = torch.as_tensor(np.stack([data.obs[:, i:i + 6] for i in range(15)], 1).reshape(-1, 6, 3))
+    w_u = torch.as_tensor(np.stack([data.u[:, i:i + 5] for i in range(15)], 1).reshape(-1, 5, 1))
+    assert _num(dkrc.dkrc_losses(lift, w_obs, w_u, cfg)["pred"]) > 1e-3
+
+
+def test_the_losses_have_gradients_for_the_lift():
+    cfg = DKRCConfig(lift_dim=4, hidden=(8,))
+    lift = Lift(cfg).double()
+    data = collect_transitions(128, 2, seed=0)
+    obs, u = torch.as_tensor(data.obs[:, :2]), torch.as_tensor(data.u[:, :1])
+    dkrc.dkrc_losses(lift, obs, u, cfg)["total"].backward()
+    grads = [p.grad for p in lift.psi.parameters()]
+    assert all(g is not None and torch.isfinite(g).all() for g in grads)
+    assert any(float(g.abs().max()) > 0 for g in grads)
+
+
+# -- training ----------------------------------------------------------------------------------------
+
+def test_c_recovers_x_exactly_from_a_linear_lift():
+    # psi(x) = W s x + b with N = 4: X = C psi(X) has an exact solution, which C = X psi^+ must find
+    cfg = DKRCConfig(lift_dim=4, hidden=(), n_transitions=200, episode_steps=20, epochs=1, batch_size=32)
+    model = dkrc.train_dkrc(cfg, seed=0)
+    x = envs.state_to_obs(np.linspace(-3, 3, 7), np.linspace(-8, 8, 7))  # not training data
+    np.testing.assert_allclose(model.lift_obs(x) @ model.C_z.T, x - X_STAR, atol=1e-8)
+    # and C is X psi^+ on the training transitions
+    x0, _, _ = model.train.pairs()
+    with torch.no_grad():
+        psi = model.lift.features(torch.as_tensor(x0)).numpy()
+    np.testing.assert_allclose(model.C, x0.T @ np.linalg.pinv(psi.T), atol=1e-10)
+
+
+def test_final_model_is_the_least_squares_fit_on_the_training_data():
+    cfg = DKRCConfig(n_transitions=200, episode_steps=20, epochs=1, batch_size=32)
+    model = dkrc.train_dkrc(cfg, seed=0)
+    x0, u, x1 = model.train.pairs()
+    A, B = dkrc.fit_lifted_model(model.lift_obs(x0), u, model.lift_obs(x1))
+    np.testing.assert_allclose(model.A, A, atol=1e-12)
+    np.testing.assert_allclose(model.B, B, atol=1e-12)
+    assert model.history["ctrb_rank"] == dkrc.ctrb_rank(model.A, model.B)
+    assert model.history["n_train"] == 160 and model.history["n_val"] == 40 and model.n_samples == 200
+    assert len(model.history["train_total"]) == len(model.history["val_total"]) == 1
+    np.testing.assert_allclose(model.lift_obs(X_STAR), 0.0, atol=1e-12)  # z(x*) = 0
 
 
 def test_tiny_training_is_deterministic_and_round_trips(tmp_path):
-    cfg = dkrc.DKRCConfig(n_transitions=200, episode_steps=20, epochs=2, batch_size=32, keep_state=True, pred_steps=3, pred_weight=1.0)
+    cfg = DKRCConfig(n_transitions=200, episode_steps=20, epochs=2, batch_size=32, keep_state=True, pred_steps=3,
+                     pred_weight=1.0)
     m1 = dkrc.train_dkrc(cfg, seed=1)
     m2 = dkrc.train_dkrc(cfg, seed=1)
     np.testing.assert_array_equal(m1.A, m2.A)  # same seed, same numbers
+    assert not np.array_equal(dkrc.train_dkrc(cfg, seed=2).A, m1.A)
     assert m1.A.shape == (11, 11) and m1.B.shape == (11, 1) and m1.C.shape == (3, 8)
     obs = np.array([0.6, 0.8, 1.5])
     z = m1.lift_obs(obs)
-    np.testing.assert_allclose(z[:3], obs - dkrc.X_STAR)  # the state is kept in the lift
-    np.testing.assert_allclose(m1.lift_obs(dkrc.X_STAR), 0.0, atol=1e-12)  # z(x*) = 0
+    np.testing.assert_allclose(z[:3], obs - X_STAR)  # the state is kept in the lift
+    np.testing.assert_array_equal(m1.C_z, np.hstack([np.eye(3), np.zeros((3, 8))]))
+    np.testing.assert_allclose(m1.lift_obs(X_STAR), 0.0, atol=1e-12)  # z(x*) = 0
     stem = m1.save(tmp_path / "m")
     back = dkrc.DKRCModel.load(stem, cfg=cfg, seed=1)
     np.testing.assert_array_equal(back.lift_obs(obs), z)
+    np.testing.assert_array_equal(back.decode(z), m1.decode(z))
     np.testing.assert_array_equal(back.A, m1.A)
+    np.testing.assert_array_equal(back.train.obs, m1.train.obs)
     with pytest.raises(artifacts.ArtifactError, match="config"):
         dkrc.DKRCModel.load(stem, cfg=cfg.replace(epochs=3))
-    with pytest.raises(artifacts.ArtifactError, match="seed"):
+    with pytest.raises(artifacts.ArtifactError, match="seed is 1, expected 2"):
         dkrc.DKRCModel.load(stem, cfg=cfg, seed=2)
 
 
-def test_prediction_error_horizons():
-    data = dkrc.collect_transitions(40, 20, seed=0)
-    cfg = dkrc.DKRCConfig(n_transitions=40, episode_steps=20, epochs=1, keep_state=True)
-    with pytest.raises(ValueError, match="fewer than one batch"):
+def test_training_refuses_too_little_data():
+    data = collect_transitions(40, 20, seed=0)
+    cfg = DKRCConfig(n_transitions=40, episode_steps=20, epochs=1, keep_state=True)
+    with pytest.raises(ValueError, match="training windows are fewer than one batch of 64"):
         dkrc.train_dkrc(cfg, seed=0, data=data)
-    model = dkrc.train_dkrc(cfg.replace(batch_size=8), seed=0, data=data)
-    errs = dkrc.prediction_error(model, data, [1, 5])
-    assert errs[1] >= 0 and set(errs) == {1, 5}
-    with pytest.raises(ValueError, match="exceeds"):
+    with pytest.raises(ValueError, match=r"pred_steps \(30\) exceeds the episode length \(20\)"):
+        dkrc.train_dkrc(cfg.replace(pred_steps=30, batch_size=8), seed=0, data=data)
+
+
+# -- prediction error ------------------------------------------------------------------------------
+
+class _LinearModel:
+    """A model object with the lift the identity on x - x* (what prediction_error uses)."""
+
+    def __init__(self, A, B):
+        self.A, self.B, self.C_z = A, B, np.eye(3)
+
+    @staticmethod
+    def lift_obs(obs):
+        return np.asarray(obs) - X_STAR
+
+
+def _linear_data(A, B, episodes=6, steps=8, seed=0):
+    obs, u = _linear_windows(A, B, episodes, steps, u_scale=1.0, seed=seed)
+    return Transitions(obs.numpy(), u.numpy())
+
+
+def test_prediction_error_is_zero_for_the_exact_model_and_exact_for_a_wrong_one():
+    A, B = A_LIN, np.ones((3, 1))
+    data = _linear_data(A, B)
+    errs = dkrc.prediction_error(_LinearModel(A, B), data, [5, 1, 8])
+    assert list(errs) == [1, 5, 8]
+    assert max(errs.values()) < 1e-12
+    # B off by d: the one-step error is |d u| averaged over every transition
+    d = np.array([[0.0], [0.0], [0.5]])
+    errs = dkrc.prediction_error(_LinearModel(A, B + d), data, [1])
+    assert errs[1] == pytest.approx(0.5 * np.abs(data.u).mean(), rel=1e-12)
+
+
+def test_prediction_error_refuses_bad_horizons():
+    data = _linear_data(A_LIN, np.ones((3, 1)))
+    model = _LinearModel(A_LIN, np.ones((3, 1)))
+    with pytest.raises(ValueError, match="horizon 50 exceeds the episode length 8"):
         dkrc.prediction_error(model, data, [50])
-
-
-def test_local_model_recovers_an_affine_system():
-    # transitions of an exactly affine system: every local fit must return it
-    rng = np.random.default_rng(0)
-    A = np.array([[1.0, 0.0, 0.0], [0.0, 1.02, 0.05], [0.0, 0.75, 1.0]])
-    B = np.array([0.0, 0.004, 0.15])
-    th = rng.uniform(-np.pi, np.pi, 400)
-    x0 = np.stack([np.cos(th), np.sin(th), rng.uniform(-8, 8, 400)], 1)
-    u = rng.uniform(-2, 2, (400, 1))
-    x1 = (x0 - dkrc.X_STAR) @ A.T + u @ B[None] + dkrc.X_STAR
-    data = dkrc.Transitions(np.stack([x0, x1], 1), u[:, None, :])
-    lm = local.LocalModel(data, k=64, sigma=0.3, ridge=1e-9, goal_weight=0.0)
-    As, Bs, cs = lm.fit(x0[:5])
-    np.testing.assert_allclose(As, np.repeat(A[None], 5, 0), atol=1e-5)
-    np.testing.assert_allclose(Bs[:, :, 0], np.repeat(B[None], 5, 0), atol=1e-5)
-    np.testing.assert_allclose(cs, 0, atol=1e-5)
-    with pytest.raises(ValueError, match="k must be"):
-        local.LocalModel(data, k=2)
-
-
-def test_true_local_model_is_the_environment_linearised():
-    tm = local.TrueLocalModel()
-    A, B, c = tm.fit(dkrc.X_STAR[None])
-    # at the goal the exact model has no affine term and the torque enters thetadot with 3 dt
-    np.testing.assert_allclose(c[0], 0, atol=1e-9)
-    assert B[0, 2, 0] == pytest.approx(0.15, rel=1e-6)
-
-
-def test_controllers_refuse_unknown_names_and_bad_seeds():
-    with pytest.raises(ValueError, match="unknown controller"):
-        controllers.load("dkrc-magic")
-    with pytest.raises(ValueError, match="unknown profile"):
-        controllers.load("el-mpc", profile="huge")
-    with pytest.raises(ValueError, match="seed"):
-        controllers.load("el-mpc", seed=-1)
-    with pytest.raises(ValueError, match="variant"):
-        controllers.dkrc_config("bilinear", "quick")
-
-
-def test_controllers_return_a_bounded_torque(data_dir):
-    obs = np.array([-1.0, 0.0, 0.5], dtype=np.float32)
-    for name in ("el-mpc", "el-lqr", "dkrc-mpc", "dkrc-global-mpc"):
-        c = controllers.load(name, "quick", 0)
-        c.reset()
-        u = c.act(obs)
-        assert u.shape == (1,) and np.isfinite(u).all() and abs(u[0]) <= 2.0 + 1e-6
-
-
-def test_a_corrupt_artifact_is_refused(data_dir):
-    controllers.load_dkrc_model("faithful", "quick", 0)
-    stem = data_dir / "artifacts" / "quick" / "dkrc-faithful-seed0"
-    stem.with_suffix(".safetensors").write_bytes(b"\x00" * 16)
-    with pytest.raises(artifacts.ArtifactError, match="corrupt"):
-        controllers.load_dkrc_model("faithful", "quick", 0)
-
-
-def test_the_optimum_upright_game_costs_nothing():
-    from dkrc_lib import optimal
-
-    grid = optimal.solve_dp(31, 21, n_actions=9, steps=20)
-    c = optimal.DPController(grid)
-    tr = rollouts.rollout(c, 0.0, 0.0, steps=20)
-    assert tr.ret == pytest.approx(0.0, abs=1e-9)
-    with pytest.raises(ValueError):
-        optimal.solve_dp(1, 21)
-
-
-def test_evaluate_uses_the_same_games_for_every_controller():
-    assert rollouts.random_starts(5, 7) == rollouts.random_starts(5, 7)
-    assert rollouts.random_starts(5, 7) != rollouts.random_starts(5, 8)
-    res = rollouts.evaluate(controllers.load("el-lqr", "quick"), 3, seed=7)
-    again = rollouts.evaluate(controllers.load("el-lqr", "quick"), 3, seed=7)
-    np.testing.assert_array_equal(res["returns"], again["returns"])
-    with pytest.raises(ValueError):
-        rollouts.rollout(controllers.load("el-lqr", "quick"), 0.0, 0.0, steps=0)
+    with pytest.raises(ValueError, match="horizon must be an integer >= 1"):
+        dkrc.prediction_error(model, data, [0])
+    with pytest.raises(ValueError, match="horizons must name at least one horizon"):
+        dkrc.prediction_error(model, data, [])

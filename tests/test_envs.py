@@ -55,15 +55,60 @@ def test_noise_is_reproducible_with_the_seed():
 
 @pytest.mark.parametrize("noise", [(1.0, 0.5), (0.0, 1.0), (-1, 1), (0.6,), "x"])
 def test_bad_noise_is_refused(noise):
-    with pytest.raises(ValueError, match="noise"):
+    with pytest.raises(ValueError, match="^noise must"):
         envs.make_pendulum(noise=noise)
 
 
-@pytest.mark.parametrize("state", [(0.0, 9.0), (float("nan"), 0.0), (0.0, float("inf"))])
-def test_bad_state_is_refused(state):
+@pytest.mark.parametrize("state, match", [
+    ((0.0, 9.0), r"\|thetadot\| must be <= 8.0, got 9.0"),
+    ((float("nan"), 0.0), "state must be finite"),
+    ((0.0, float("inf")), "state must be finite"),
+])
+def test_bad_state_is_refused(state, match):
     env = envs.make_pendulum(seed=0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match=match):
         envs.set_state(env, *state)
+
+
+def test_set_state_refuses_another_environment():
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="set_state expects a Pendulum-v1 environment"):
+        envs.set_state(gym.make("MountainCarContinuous-v0"), 0.0, 0.0)
+
+
+def test_set_state_passes_the_observation_through_the_noise():
+    env = envs.make_pendulum(seed=1, noise=(0.5, 0.5))  # a fixed ratio of one half
+    obs = envs.set_state(env, 0.3, -0.5)
+    np.testing.assert_allclose(obs, 0.5 * np.array([np.cos(0.3), np.sin(0.3), -0.5]), rtol=1e-6)
+
+
+def test_unit_circle_projects_onto_the_circle_and_keeps_thetadot():
+    x = np.array([[3.0, 4.0, 1.5], [0.6, 0.8, -2.0], [-2.0, 0.0, 0.0]])
+    np.testing.assert_allclose(envs.unit_circle(x), [[0.6, 0.8, 1.5], [0.6, 0.8, -2.0], [-1.0, 0.0, 0.0]])
+    np.testing.assert_allclose(envs.unit_circle(x[0]), [0.6, 0.8, 1.5])  # a single observation too
+    out = envs.unit_circle([0.0, 0.0, 2.0])  # the origin has no angle: finite, not nan
+    assert np.all(np.isfinite(out)) and out[2] == 2.0
+
+
+def test_check_noise():
+    assert envs.check_noise((0.6, 1)) == (0.6, 1.0)
+    assert envs.check_noise([0.7, 0.7]) == (0.7, 0.7)
+    with pytest.raises(ValueError, match=r"noise must satisfy 0 < low <= high, got \(1.0, 0.5\)"):
+        envs.check_noise((1.0, 0.5))
+    with pytest.raises(ValueError, match="noise must be a \\(low, high\\) pair of numbers"):
+        envs.check_noise((0.6, 0.8, 1.0))
+    with pytest.raises(ValueError, match="noise must satisfy"):
+        envs.check_noise((float("nan"), 1.0))
+
+
+def test_constants_are_gymnasiums():
+    import gymnasium as gym
+
+    base = gym.make("Pendulum-v1").unwrapped
+    assert (envs.MAX_TORQUE, envs.MAX_SPEED, envs.DT, envs.G, envs.M, envs.L) == \
+        (base.max_torque, base.max_speed, base.dt, base.g, base.m, base.l)
+    np.testing.assert_array_equal(envs.GOAL_OBS, [1.0, 0.0, 0.0])
 
 
 def test_angle_helpers_round_trip():

@@ -1,7 +1,8 @@
 import numpy as np
 import pytest
 
-from dkrc_lib import metrics, paper
+from dkrc_lib.book import paper
+from dkrc_lib.evaluate import metrics
 
 
 def test_pcc_hand_checked():
@@ -64,7 +65,7 @@ def test_success_criterion():
     early[:-20] = 3.0  # away before the last 20 steps is fine
     assert metrics.is_success(early, up)
     assert metrics.is_success(up + 2 * np.pi, up)  # angles are wrapped
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="need two 1-d series of at least 20 states"):
         metrics.is_success(up[:10], up[:10])
 
 
@@ -73,5 +74,19 @@ def test_mean_ci():
     # t(0.975, 2) = 4.302652729911275, sem = 1/sqrt(3)
     assert mean == 2.0 and half == pytest.approx(4.302652729911275 / np.sqrt(3))
     assert metrics.mean_ci([5.0]) == (5.0, 0.0)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="mean_ci needs at least one value"):
         metrics.mean_ci([])
+    with pytest.raises(ValueError, match=r"confidence must be in \(0, 1\)"):
+        metrics.mean_ci([1.0, 2.0], confidence=1.0)
+
+
+def test_settling_step():
+    th = np.array([3.0, 1.0, 0.05, 0.3, 0.05, 0.0, 0.0])
+    thd = np.zeros(7)
+    assert metrics.settling_step(th, thd) == 4  # inside from step 4 to the end
+    assert metrics.settling_step(th[:4], thd[:4]) is None  # outside at the end
+    assert metrics.settling_step(np.zeros(3), np.zeros(3)) == 0
+    fast = thd.copy()
+    fast[5] = 0.6  # upright but too fast at step 5
+    assert metrics.settling_step(th, fast) == 6
+    assert metrics.settling_step(th + 2 * np.pi, thd) == 4  # angles are wrapped

@@ -75,3 +75,55 @@ def test_derived_equation_equals_the_papers():
 def test_refuses_non_positive_parameters(kwargs):
     with pytest.raises(ValueError, match="positive"):
         models.pendulum_zoh(**kwargs)
+
+
+def test_theta_zoh_matches_series_matrix_exponential():
+    a, b = 3 * envs.G / (2 * envs.L), 3.0 / (envs.M * envs.L**2)
+    aug = np.zeros((3, 3))
+    aug[:2, :2], aug[1, 2] = [[0.0, 1.0], [a, 0.0]], b
+    E = expm_series(aug * envs.DT)
+    Ad, Bd = models.theta_zoh()
+    np.testing.assert_allclose(Ad, E[:2, :2], atol=1e-12)
+    np.testing.assert_allclose(Bd, E[:2, 2:], atol=1e-12)
+    # closed form: cosh/sinh of sqrt(a) dt
+    w = np.sqrt(a) * envs.DT
+    np.testing.assert_allclose(Ad, [[np.cosh(w), np.sinh(w) / np.sqrt(a)], [np.sqrt(a) * np.sinh(w), np.cosh(w)]],
+                               atol=1e-12)
+
+
+def test_cost_weights_are_the_environments():
+    from dkrc_lib.models import costs
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        th, thd, u = rng.uniform(-np.pi, np.pi), rng.uniform(-8, 8), rng.uniform(-2, 2)
+        s = np.array([th, thd])
+        assert s @ costs.STATE_Q @ s + u * costs.TORQUE_R[0, 0] * u == pytest.approx(envs.pendulum_cost(th, thd, u))
+        # on x - x*, the angle term is 2 - 2 cos th, which is th^2 to second order
+        e = envs.state_to_obs(th, thd) - envs.GOAL_OBS
+        assert e @ costs.OBS_Q @ e == pytest.approx(2 - 2 * np.cos(th) + 0.1 * thd**2)
+
+
+def test_angle_stage_cost_is_the_angle_cost_to_first_order():
+    from dkrc_lib.models import costs
+
+    ths, thds = np.array([0.3, -2.0, 3.0]), np.array([1.0, -4.0, 0.5])
+    points = envs.state_to_obs(ths, thds)
+    Ws, qs = costs.angle_stage_cost(points)
+    assert Ws.shape == (3, 3, 3) and qs.shape == (3, 3)
+    for k, (th, thd) in enumerate(zip(ths, thds)):
+        def model(x):
+            e = x - envs.GOAL_OBS
+            return e @ Ws[k] @ e + qs[k] @ e
+        def truth(x):
+            t, w = envs.obs_to_state(x)
+            return t**2 + 0.1 * w**2
+        # value at the point up to the model's constant, and slope along the circle: both exact
+        const = truth(points[k]) - model(points[k])
+        for dth in (1e-4, -1e-4):
+            x = envs.state_to_obs(th + dth, thd)
+            assert model(x) + const == pytest.approx(truth(x), abs=1e-6)
+        # the constant is h_k^2 with h_k = th_k - g_k^T (x_k - x*): the model is (g^T e + h)^2 + 0.1 thd^2
+        g = np.array([-np.sin(th), np.cos(th), 0.0])
+        h = th - g @ (points[k] - envs.GOAL_OBS)
+        assert const == pytest.approx(h**2, abs=1e-9)

@@ -8,7 +8,8 @@ import re
 
 import pytest
 
-from dkrc_lib import pipeline
+from dkrc_lib.book import ledger, paper, pipeline
+from report_page import missing_ledger_rows
 
 pytestmark = pytest.mark.notebooks
 
@@ -25,6 +26,19 @@ def book(tmp_path_factory):
 def test_chapter_executes(book, chapter):
     pipeline.run_chapters([chapter], "quick", book, echo=lambda *a, **k: None)
     assert (book / "chapters" / f"{chapter}.ipynb").exists()
+    assert not (book / "_failed" / f"{chapter}.ipynb").exists()
+
+
+def test_every_written_chapter_records_its_claims(book):
+    frame = ledger.report_frame("quick")
+    stems = pipeline.chapters()
+    for claim in paper.claims():
+        if claim["chapter"] not in stems:
+            continue  # a chapter not written yet
+        rows = frame[frame["id"] == claim["id"]]
+        assert claim["chapter"] in set(rows["evidence"]), f"{claim['chapter']} recorded no row for {claim['id']}"
+        verdicts = set(rows["verdict"])
+        assert verdicts <= set(ledger.VERDICTS) - {"not yet tested"}, (claim["id"], verdicts)
 
 
 @pytest.mark.book
@@ -37,5 +51,9 @@ def test_book_builds_strictly_and_offline(book):
     offenders = [p.name for p in pages if remote.search(p.read_text(errors="ignore"))]
     assert offenders == [], f"pages loading remote assets: {offenders}"
     assert (html_dir / "_static" / "mathjax" / "tex-chtml.js").exists()
+    # the report page shows every recorded claim with its verdict, in the same table row
     report = (html_dir / "chapters" / "99_report.html").read_text()
-    assert "el-eom" in report and "reproduced" in report
+    frame = ledger.report_frame("quick", [c for c in pipeline.chapters() if c != "99_report"])
+    assert missing_ledger_rows(frame, report) == []
+    tested = frame[frame["verdict"] != "not yet tested"]
+    assert len(tested) > 0 and set(tested["evidence"]) <= set(pipeline.chapters())

@@ -1,80 +1,247 @@
+"""The book's pipeline: chapters, their parameters, papermill runs and the strict build (dkrc_lib.book.pipeline)."""
+
 import json
-import subprocess
-import sys
+import textwrap
 
 import pytest
 
-from dkrc_lib import cli, pipeline, profiles
+from dkrc_lib.book import pipeline, profiles
 
 
 def test_profiles_are_defined_once_and_refuse_unknown_names():
     assert profiles.get_profile("quick").name == "quick"
     assert profiles.get_profile("paper").dkrc_epochs == 70
-    with pytest.raises(ValueError, match="unknown profile 'fast'"):
+    assert profiles.profile_names() == ["quick", "paper"]
+    P = profiles.get_profile("quick")
+    assert profiles.get_profile(P) is P
+    with pytest.raises(ValueError, match="unknown profile 'fast'; choose one of quick, paper"):
         profiles.get_profile("fast")
+    with pytest.raises(ValueError, match="unknown profile"):
+        profiles.get_profile(["quick"])
 
 
 def test_resolve_chapters_accepts_short_names_and_refuses_unknown():
     stems = pipeline.chapters()
-    assert stems[0] == "01_euler_lagrange" and stems[-1] == "99_report"
+    assert stems[0] == "01_euler_lagrange" and stems[-1] == "99_report" and stems == sorted(stems)
     assert pipeline.resolve_chapters(["report", "euler_lagrange"]) == ["01_euler_lagrange", "99_report"]
-    with pytest.raises(ValueError, match="unknown chapter 'nope'"):
+    assert pipeline.resolve_chapters([]) == stems
+    with pytest.raises(ValueError, match="unknown chapter 'nope'; choose from 01_euler_lagrange"):
         pipeline.resolve_chapters(["nope"])
+
+
+def test_toc_lists_exactly_the_chapters():
+    import yaml
+
+    toc = yaml.safe_load((pipeline.BOOK_DIR / "_toc.yml").read_text())
+    files = [c["file"] for c in toc["chapters"]]
+    assert files == [f"chapters/{c}" for c in pipeline.chapters()]
+
+
+# -- the chapters' parameters -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("stem", pipeline.chapters())
+def test_every_chapter_declares_valid_parameters(stem):
+    params = pipeline.chapter_parameters(stem)
+    assert list(params)[:2] == ["profile", "seed"]
+    assert params["seed"].kind == "int in [0, inf)"
+    for p in params.values():
+        assert p.help, f"{stem}: parameter {p.name} has no comment saying what it is"
+    # the defaults are of their kinds, and the quick profile is accepted
+    assert pipeline.plan_parameters([stem], "quick")[stem] == {"profile": "quick", "seed": 0}
+
+
+def test_an_unknown_parameter_is_refused_naming_the_chapters_parameters():
+    with pytest.raises(ValueError, match="chapter 01_euler_lagrange declares no parameter 'bogus'; its parameters "
+                                         "are profile, seed, n_checks"):
+        pipeline.plan_parameters(["01_euler_lagrange"], "quick", extra={"bogus": 1})
+    with pytest.raises(ValueError, match="chapter 99_report declares no parameter 'bogus'; its parameters are "
+                                         "profile, seed"):
+        pipeline.plan_parameters(["99_report"], "quick", extra={"bogus": 1})
+    stems = pipeline.chapters()
+    with pytest.raises(ValueError, match=r"no chapter of 01_euler_lagrange, .* declares a parameter 'bogus'; their "
+                                         r"parameters are profile, seed, n_checks, horizons"):
+        pipeline.plan_parameters(stems, "quick", extra={"bogus": 1})
+
+
+@pytest.mark.parametrize("value, match", [
+    ("abc", r"parameter n_checks must be an integer in \[1, inf\), got 'abc'"),
+    (0, r"parameter n_checks must be an integer in \[1, inf\), got 0"),
+    (2.5, "parameter n_checks must be an integer"),
+])
+def test_a_wrong_value_is_refused_naming_the_parameter(value, match):
+    with pytest.raises(ValueError, match=match):
+        pipeline.plan_parameters(["01_euler_lagrange"], "quick", extra={"n_checks": value})
+
+
+def test_a_parameter_goes_to_the_chapters_that_declare_it():
+    stems = pipeline.resolve_chapters(["euler_lagrange", "dkrc_model", "dkrc_control"])
+    plan = pipeline.plan_parameters(stems, "quick", seed=2, extra={"horizons": [1, 3]})
+    assert plan["01_euler_lagrange"] == {"profile": "quick", "seed": 2}
+    assert plan["02_dkrc_model"]["horizons"] == plan["03_dkrc_control"]["horizons"] == [1, 3]
+    assert pipeline.plan_parameters(["01_euler_lagrange"], "quick", extra={"n_checks": 5})["01_euler_lagrange"][
+        "n_checks"] == 5
+
+
+@pytest.mark.parametrize("name", ["profile", "seed"])
+def test_profile_and_seed_are_reserved(name):
+    with pytest.raises(ValueError, match=f"set {name} with --{name}, not -p"):
+        pipeline.plan_parameters(["01_euler_lagrange"], "quick", extra={name: "quick"})
 
 
 @pytest.mark.parametrize("seed", [-1, 1.5, "0", True])
 def test_bad_seed_is_refused(seed):
-    with pytest.raises(ValueError, match="seed"):
-        pipeline._check_parameters({"seed": seed})
+    with pytest.raises(ValueError, match=r"parameter seed must be an integer in \[0, inf\)"):
+        pipeline.plan_parameters(["01_euler_lagrange"], "quick", seed=seed)
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "dkrc_lib", *args], capture_output=True, text=True)
+def test_unknown_profile_is_refused():
+    with pytest.raises(ValueError, match="unknown profile 'fast'"):
+        pipeline.plan_parameters(["01_euler_lagrange"], "fast")
 
 
-def test_cli_refuses_unknown_profile_before_running(tmp_path):
-    res = _cli("run", "--profile", "fast", "--book-dir", str(tmp_path))
-    assert res.returncode == 2 and "invalid choice: 'fast'" in res.stderr
-    assert not (tmp_path / "chapters").exists()
+# -- running chapters, on a notebooks folder of our own ------------------------------------------------
+
+HEADER = """\
+---
+jupytext:
+  text_representation:
+    extension: .md
+    format_name: myst
+    format_version: 0.13
+kernelspec:
+  display_name: Python 3
+  language: python
+  name: python3
+---
+"""
 
 
-def test_cli_refuses_unknown_chapter_before_running(tmp_path):
-    res = _cli("run", "euler_lagrange", "nope", "--profile", "quick", "--book-dir", str(tmp_path))
-    assert res.returncode == 2 and "unknown chapter 'nope'" in res.stderr
-    assert not (tmp_path / "chapters").exists()
+def _chapter(body: str) -> str:
+    return HEADER + textwrap.dedent(body)
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--seed", "-3"], "non-negative integer"),
-    (["-p", "seed=3"], "set seed with --seed"),
-    (["-p", "not a param"], "NAME=VALUE"),
-])
-def test_cli_refuses_bad_parameters(tmp_path, args, message):
-    res = _cli("run", "--profile", "quick", "--book-dir", str(tmp_path), *args)
-    assert res.returncode == 2 and message in res.stderr
-    assert not (tmp_path / "chapters").exists()
+TINY = _chapter('''
+    # A tiny chapter
+
+    ```{code-cell} ipython3
+    :tags: [parameters]
+
+    profile = "paper"  # run profile
+    seed = 0  # seed
+    fail = False  # raise in the next cell
+    ```
+
+    ```{code-cell} ipython3
+    if fail:
+        raise RuntimeError("the chapter broke")
+    print("ran with", profile, seed)
+    ```
+    ''')
 
 
-def test_build_refuses_a_book_with_missing_chapters(tmp_path):
-    pipeline.prepare_book_dir(tmp_path)
-    res = _cli("build", "--book-dir", str(tmp_path))
-    assert res.returncode == 2 and "chapters not executed yet" in res.stderr
+@pytest.fixture
+def notebooks(tmp_path, monkeypatch):
+    folder = tmp_path / "notebooks"
+    folder.mkdir()
+    monkeypatch.setattr(pipeline, "NOTEBOOK_DIR", folder)
+    return folder
 
 
-def test_param_parser():
-    assert cli._param("n_checks=100") == ("n_checks", 100)
-    assert cli._param("name=abc") == ("name", "abc")
+def test_chapter_parameters_needs_one_parameters_cell_with_profile_and_seed(notebooks):
+    (notebooks / "01_none.md").write_text(_chapter("# no parameters\n"))
+    (notebooks / "02_noseed.md").write_text(_chapter('''
+        ```{code-cell} ipython3
+        :tags: [parameters]
+
+        profile = "paper"  # run profile
+        ```
+        '''))
+    (notebooks / "03_bad.md").write_text(_chapter('''
+        ```{code-cell} ipython3
+        :tags: [parameters]
+
+        profile = "paper"
+        seed = 0
+        n: "int in [1, inf)" = -1
+        ```
+        '''))
+    with pytest.raises(ValueError, match="chapter 01_none must have exactly one cell tagged 'parameters', has 0"):
+        pipeline.chapter_parameters("01_none")
+    with pytest.raises(ValueError, match="chapter 02_noseed declares no 'seed' parameter"):
+        pipeline.chapter_parameters("noseed")
+    with pytest.raises(ValueError, match=r"chapter 03_bad: parameter n must be an integer in \[1, inf\), got -1"):
+        pipeline.chapter_parameters("bad")
 
 
-def test_cli_evaluate_refuses_bad_input():
-    res = _cli("evaluate", "nope", "--episodes", "2", "--profile", "quick")
-    assert res.returncode == 2 and "unknown controller 'nope'" in res.stderr
-    res = _cli("evaluate", "el-lqr", "--episodes", "0", "--profile", "quick")
-    assert res.returncode == 2 and "positive integer" in res.stderr
+def test_a_failed_chapter_is_never_published(notebooks, tmp_path):
+    (notebooks / "01_tiny.md").write_text(TINY)
+    book = tmp_path / "book"
+    # a good run publishes the page, with papermill's injected cell hidden
+    out = pipeline.run_chapter("01_tiny", {"profile": "quick", "seed": 3}, book)
+    assert out == book / "chapters" / "01_tiny.ipynb" and out.exists()
+    cells = json.loads(out.read_text())["cells"]
+    injected = [c for c in cells if "injected-parameters" in c["metadata"].get("tags", [])]
+    assert len(injected) == 1 and "remove-cell" in injected[0]["metadata"]["tags"]
+    assert 'profile = "quick"' in "".join(injected[0]["source"])
+    outputs = "".join(o.get("text", "") if isinstance(o.get("text"), str) else "".join(o.get("text", []))
+                      for c in cells for o in c.get("outputs", []))
+    assert "ran with quick 3" in outputs
+    # a failing run removes it and keeps the partial notebook apart
+    with pytest.raises(pipeline.ChapterFailed, match=r"(?s)chapter 01_tiny failed in cell \d+ .*RuntimeError: the "
+                                                     r"chapter broke.*_failed/01_tiny\.ipynb"):
+        pipeline.run_chapter("01_tiny", {"profile": "quick", "seed": 0, "fail": True}, book)
+    assert (book / "_failed" / "01_tiny.ipynb").exists()
+    assert not (book / "chapters" / "01_tiny.ipynb").exists()
+    with pytest.raises(FileNotFoundError, match=r"chapters not executed yet: 01_tiny; the last run of 01_tiny failed"):
+        pipeline.build_book(book)
+    # an unknown parameter is refused before any kernel starts
+    with pytest.raises(ValueError, match="chapter 01_tiny has no parameter 'boom'; its parameters are profile, seed, fail"):
+        pipeline.run_chapter("01_tiny", {"boom": 1}, book)
+    with pytest.raises(ValueError, match="parameter fail must be True or False, got 'yes'"):
+        pipeline.run_chapter("01_tiny", {"fail": "yes"}, book)
 
 
-def test_cli_evaluate_prints_json():
-    res = _cli("evaluate", "el-lqr", "--episodes", "2", "--profile", "quick", "--json")
-    assert res.returncode == 0, res.stderr
-    out = json.loads(res.stdout)
-    assert out["controller"] == "el-lqr" and out["episodes"] == 2 and 0 <= out["success_rate"] <= 1
+DYING = TINY.replace('raise RuntimeError("the chapter broke")', "import os; os._exit(1)")
+
+
+def test_a_chapter_whose_kernel_died_is_not_published(notebooks, tmp_path):
+    (notebooks / "01_tiny.md").write_text(DYING)
+    book = tmp_path / "book"
+    pipeline.run_chapter("01_tiny", {"profile": "quick", "seed": 0}, book)
+    assert (book / "chapters" / "01_tiny.ipynb").exists()
+    try:
+        pipeline.run_chapter("01_tiny", {"profile": "quick", "seed": 0, "fail": True}, book)
+    except pipeline.ChapterFailed:
+        pass
+    except Exception as err:  # the exception it raises today
+        assert False, f"{type(err).__name__}: {err}"
+    assert not (book / "chapters" / "01_tiny.ipynb").exists()
+    assert (book / "_failed" / "01_tiny.ipynb").exists()
+
+
+def test_build_refuses_missing_chapters(notebooks, tmp_path):
+    (notebooks / "01_tiny.md").write_text(TINY)
+    with pytest.raises(FileNotFoundError, match=r"chapters not executed yet: 01_tiny \(run `python -m dkrc_lib run`"):
+        pipeline.build_book(tmp_path / "book")
+
+
+def test_a_failing_strict_build_reports_its_warnings(notebooks, tmp_path):
+    book = tmp_path / "book"
+    book.mkdir()
+    (book / "_config.yml").write_text('title: "t"\nonly_build_toc_files: true\nexecute:\n  execute_notebooks: "off"\n')
+    (book / "_toc.yml").write_text("format: jb-book\nroot: intro\n")
+    (book / "intro.md").write_text("# Intro\n\nSee {ref}`no-such-label`.\n")
+    with pytest.raises(pipeline.BuildFailed, match="the book did not build") as info:
+        pipeline.build_book(book, strict=True)
+    message = str(info.value)
+    assert message.startswith("the book did not build (1 warnings or errors):")
+    assert "intro.md:3: WARNING: undefined label: 'no-such-label'" in message
+    assert "Traceback" not in message
+
+
+def test_prepare_book_dir_copies_the_static_sources_only(tmp_path):
+    dest = pipeline.prepare_book_dir(tmp_path / "book")
+    assert (dest / "_config.yml").read_text() == (pipeline.BOOK_DIR / "_config.yml").read_text()
+    assert (dest / "_toc.yml").exists() and (dest / "intro.md").exists()
+    assert not (dest / "chapters").exists() and not (dest / "_build").exists()
+    assert pipeline.prepare_book_dir(pipeline.BOOK_DIR) == pipeline.BOOK_DIR  # the book itself is left alone

@@ -1,0 +1,146 @@
+"""The claims ledger: what each chapter measured for the paper's claims, and its verdict.
+
+A chapter opens a :class:`Ledger`, records one row per claim it tests, and saves
+it to ``data/results/<profile>/ledger/<chapter>.json`` (replacing that chapter's
+rows from an earlier run). The reproduction report merges every chapter's rows
+with the registry in ``data/paper/claims.json``: a claim no chapter recorded is
+"not yet tested".
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from pathlib import Path
+
+import pandas as pd
+
+from ..artifacts import read_json, write_json
+from . import paper
+from .paths import results_dir
+from .profiles import get_profile
+
+__all__ = ["VERDICTS", "Ledger", "load_rows", "report_frame", "render_html"]
+
+VERDICTS = ("reproduced", "partly", "not reproduced", "not yet tested")
+
+
+def _ledger_dir(profile: str) -> Path:
+    return results_dir(get_profile(profile).name) / "ledger"
+
+
+class Ledger:
+    """The rows one chapter records in one build.
+
+    Parameters
+    ----------
+    chapter
+        The chapter's file stem (e.g. ``"01_euler_lagrange"``): the report links to it.
+    profile
+        The build's profile (rows of different profiles are kept apart).
+    """
+
+    def __init__(self, chapter: str, profile: str):
+        self.chapter = chapter
+        self.profile = get_profile(profile).name
+        self.rows: list[dict] = []
+
+    def record(self, claim_id: str, measured: str, verdict: str, note: str = "") -> None:
+        """Record what was measured for ``claim_id`` and the verdict.
+
+        Raises
+        ------
+        KeyError
+            If the claim is not in the registry.
+        ValueError
+            If the verdict is not one of :data:`VERDICTS`, or the claim was
+            already recorded by this chapter.
+        """
+        paper.claim(claim_id)
+        if verdict not in VERDICTS:
+            raise ValueError(f"verdict must be one of {VERDICTS}, got {verdict!r}")
+        if any(r["claim_id"] == claim_id for r in self.rows):
+            raise ValueError(f"claim {claim_id!r} already recorded by {self.chapter}")
+        self.rows.append({"claim_id": claim_id, "measured": str(measured), "verdict": verdict, "note": note})
+
+    def save(self) -> Path:
+        """Write this chapter's rows (atomically); returns the file."""
+        payload = {
+            "chapter": self.chapter,
+            "profile": self.profile,
+            "written": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+            "rows": self.rows,
+        }
+        return write_json(_ledger_dir(self.profile) / f"{self.chapter}.json", payload)
+
+    def frame(self) -> pd.DataFrame:
+        """This chapter's rows as a table, with the claims' text."""
+        return pd.DataFrame(
+            [{"claim": paper.claim(r["claim_id"])["claim"], **r} for r in self.rows]
+        )
+
+
+def load_rows(profile: str, chapters: list[str] | None = None) -> list[dict]:
+    """Every recorded row of a profile's build (optionally only some chapters)."""
+    rows = []
+    folder = _ledger_dir(profile)
+    for path in sorted(folder.glob("*.json")):
+        data = read_json(path)
+        if chapters is not None and data["chapter"] not in chapters:
+            continue
+        for row in data["rows"]:
+            rows.append({**row, "chapter": data["chapter"], "written": data["written"]})
+    return rows
+
+
+def report_frame(profile: str, chapters: list[str] | None = None) -> pd.DataFrame:
+    """The whole ledger: every claim of the registry, with its rows or "not yet tested"."""
+    recorded: dict[str, list[dict]] = {}
+    for row in load_rows(profile, chapters):
+        recorded.setdefault(row["claim_id"], []).append(row)
+    out = []
+    for c in paper.claims():
+        rows = recorded.get(c["id"]) or [
+            {"measured": "", "verdict": "not yet tested", "note": "", "chapter": None}
+        ]
+        for r in rows:
+            out.append(
+                {
+                    "id": c["id"],
+                    "section": c["section"],
+                    "claim": c["claim"],
+                    "paper": c["paper_value"],
+                    "measured": r["measured"],
+                    "verdict": r["verdict"],
+                    "note": r["note"],
+                    "evidence": r["chapter"],
+                }
+            )
+    return pd.DataFrame(out)
+
+
+_VERDICT_COLOURS = {
+    "reproduced": "#d9f2d9",
+    "partly": "#fff2cc",
+    "not reproduced": "#f8d7da",
+    "not yet tested": "#eeeeee",
+}
+
+
+def render_html(frame: pd.DataFrame, link_suffix: str = ".html") -> str:
+    """The report table as HTML, verdicts coloured, evidence linked to its chapter's page."""
+    from html import escape
+
+    head = ["id", "section", "claim", "paper", "measured", "verdict", "evidence"]
+    out = ['<table class="ledger">', "<thead><tr>" + "".join(f"<th>{h}</th>" for h in head) + "</tr></thead>", "<tbody>"]
+    frame = frame.astype(object).where(frame.notna(), "")
+    for row in frame.itertuples(index=False):
+        evidence = (
+            f'<a href="{escape(row.evidence)}{link_suffix}">{escape(row.evidence)}</a>' if row.evidence else ""
+        )
+        measured = escape(row.measured) + (f"<br><em>{escape(row.note)}</em>" if row.note else "")
+        colour = _VERDICT_COLOURS[row.verdict]
+        cells = [escape(row.id), escape(row.section), escape(row.claim), escape(row.paper), measured,
+                 f'<span style="background:{colour};padding:0 .3em">{escape(row.verdict)}</span>', evidence]
+        out.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+    out += ["</tbody>", "</table>"]
+    return "\n".join(out)

@@ -1,0 +1,306 @@
+"""The book's pipeline: MyST notebooks -> papermill-executed notebooks -> Jupyter Book.
+
+Each chapter is a jupytext (MyST markdown) notebook in ``notebooks/`` with a cell
+tagged ``parameters`` (:mod:`.parameters` reads and checks it). :func:`run_chapters`
+checks every chapter name and parameter first, then converts each chapter with
+jupytext and executes it with papermill; only a chapter that ran to the end is
+published as ``<book>/chapters/<stem>.ipynb`` (with the injected cell hidden). A
+chapter that fails is kept as ``<book>/_failed/<stem>.ipynb`` and its page is
+removed, so :func:`build_book` refuses to build until it has run. The build is a
+strict Jupyter Book build whose warnings are reported as :class:`BuildFailed`.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from ..artifacts import write_json
+from .parameters import Parameter, check_parameters, read_parameters
+from .paths import REPO_ROOT, results_dir
+from .profiles import get_profile
+
+__all__ = [
+    "NOTEBOOK_DIR",
+    "BOOK_DIR",
+    "ChapterFailed",
+    "BuildFailed",
+    "chapters",
+    "resolve_chapters",
+    "chapter_parameters",
+    "plan_parameters",
+    "prepare_book_dir",
+    "run_chapter",
+    "run_chapters",
+    "build_book",
+]
+
+NOTEBOOK_DIR = REPO_ROOT / "notebooks"
+BOOK_DIR = REPO_ROOT / "book"
+_GENERATED = {"_build", "chapters", "_failed"}
+
+
+class ChapterFailed(RuntimeError):
+    """A chapter raised while papermill executed it."""
+
+
+class BuildFailed(RuntimeError):
+    """The strict Jupyter Book build reported warnings or errors."""
+
+
+def chapters() -> list[str]:
+    """The chapters, by file stem, in book order (their file names sort in that order)."""
+    return sorted(p.stem for p in NOTEBOOK_DIR.glob("*.md"))
+
+
+def resolve_chapters(names: list[str] | None) -> list[str]:
+    """Map chapter names (stems, or stems without their number) to stems, in book order.
+
+    Raises
+    ------
+    ValueError
+        If a name is not a chapter.
+    """
+    known = chapters()
+    if not names:
+        return known
+    short = {re.sub(r"^\d+_", "", stem): stem for stem in known}
+    picked = []
+    for name in names:
+        stem = name if name in known else short.get(name)
+        if stem is None:
+            raise ValueError(
+                f"unknown chapter {name!r}; choose from {', '.join(known)}"
+            )
+        picked.append(stem)
+    return [s for s in known if s in picked]
+
+
+def chapter_parameters(stem: str) -> dict[str, Parameter]:
+    """The parameters a chapter declares in its cell tagged ``parameters``.
+
+    Raises
+    ------
+    ValueError
+        If the chapter has no such cell, or the cell does not declare ``profile`` and ``seed``.
+    """
+    import jupytext
+
+    (stem,) = resolve_chapters([stem])
+    notebook = jupytext.read(NOTEBOOK_DIR / f"{stem}.md")
+    cells = [c for c in notebook.cells if "parameters" in c.metadata.get("tags", [])]
+    if len(cells) != 1:
+        raise ValueError(f"chapter {stem} must have exactly one cell tagged 'parameters', has {len(cells)}")
+    try:
+        params = read_parameters(cells[0].source)
+    except ValueError as err:
+        raise ValueError(f"chapter {stem}: {err}") from None
+    for required in ("profile", "seed"):
+        if required not in params:
+            raise ValueError(f"chapter {stem} declares no '{required}' parameter")
+    return params
+
+
+def plan_parameters(stems: list[str], profile: str, seed: int = 0, extra: dict | None = None) -> dict[str, dict]:
+    """The checked parameters of each chapter: ``{stem: {name: value}}``.
+
+    ``profile`` and ``seed`` go to every chapter; each ``extra`` parameter goes to the
+    chapters that declare it and must be declared by at least one of ``stems``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown profile, a bad seed, an extra parameter no chapter declares
+        (naming the chapters' parameters), or a value of the wrong kind.
+    """
+    extra = dict(extra or {})
+    for reserved in ("profile", "seed"):
+        if reserved in extra:
+            raise ValueError(f"set {reserved} with --{reserved}, not -p")
+    declared = {stem: chapter_parameters(stem) for stem in stems}
+    for name in extra:
+        if not any(name in params for params in declared.values()):
+            if len(stems) == 1:
+                raise ValueError(f"chapter {stems[0]} declares no parameter {name!r}; its parameters are "
+                                 f"{', '.join(declared[stems[0]])}")
+            raise ValueError(f"no chapter of {', '.join(stems)} declares a parameter {name!r}; their parameters "
+                             f"are {', '.join(dict.fromkeys(n for params in declared.values() for n in params))}")
+    plan = {}
+    for stem, params in declared.items():
+        values = {"profile": profile, "seed": seed, **{k: v for k, v in extra.items() if k in params}}
+        plan[stem] = check_parameters(stem, params, values)
+    return plan
+
+
+def prepare_book_dir(dest: str | os.PathLike) -> Path:
+    """Copy the book's static sources (config, toc, pages) into ``dest`` for a build elsewhere."""
+    dest = Path(dest)
+    if dest.resolve() == BOOK_DIR.resolve():
+        return dest
+    dest.mkdir(parents=True, exist_ok=True)
+    for item in BOOK_DIR.iterdir():
+        if item.name in _GENERATED:
+            continue
+        target = dest / item.name
+        if item.is_dir():
+            shutil.copytree(item, target, dirs_exist_ok=True)
+        else:
+            shutil.copy2(item, target)
+    return dest
+
+
+def _hide_injected_parameters(path: Path) -> None:
+    nb = json.loads(path.read_text())
+    for cell in nb["cells"]:
+        tags = cell.get("metadata", {}).get("tags", [])
+        if "injected-parameters" in tags and "remove-cell" not in tags:
+            tags.append("remove-cell")
+            cell["metadata"]["tags"] = tags
+    path.write_text(json.dumps(nb, indent=1) + "\n")
+
+
+class _KnownParameters(logging.Filter):
+    """Drop papermill's "Passed unknown parameter" warning: its own parser does not read the kinds
+    of :mod:`.parameters` (``n: "int in [1, inf)" = 3``), and every name was checked already."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not record.getMessage().startswith("Passed unknown parameter")
+
+
+logging.getLogger("papermill").addFilter(_KnownParameters())
+
+
+def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_DIR) -> Path:
+    """Execute one chapter with papermill; returns the executed notebook.
+
+    ``parameters`` are checked against the chapter's declared ones first. The
+    notebook is executed into a temporary file and published under
+    ``<book>/chapters/`` only when every cell ran.
+
+    Raises
+    ------
+    ValueError
+        For a parameter the chapter does not declare or a value of the wrong kind.
+    ChapterFailed
+        Naming the notebook, the cell and the error, if a cell raised. The partly
+        executed notebook is left in ``<book>/_failed/`` and the chapter's page is removed.
+    """
+    import jupytext
+    import papermill as pm
+    from papermill.exceptions import PapermillExecutionError
+
+    (stem,) = resolve_chapters([stem])
+    parameters = check_parameters(stem, chapter_parameters(stem), parameters)
+    book_dir = Path(book_dir)
+    output = book_dir / "chapters" / f"{stem}.ipynb"
+    failed = book_dir / "_failed" / f"{stem}.ipynb"
+    notebook = jupytext.read(NOTEBOOK_DIR / f"{stem}.md")
+    with tempfile.TemporaryDirectory() as tmp:
+        source, executed = Path(tmp) / f"{stem}.ipynb", Path(tmp) / f"{stem}.executed.ipynb"
+        jupytext.write(notebook, source)
+        try:
+            pm.execute_notebook(
+                str(source),
+                str(executed),
+                parameters=parameters,
+                kernel_name="python3",
+                cwd=str(REPO_ROOT),
+                progress_bar=False,
+                log_output=False,
+            )
+        except Exception as err:  # a cell raised, or the kernel died (nbclient's DeadKernelError), ...
+            failed.parent.mkdir(parents=True, exist_ok=True)
+            output.unlink(missing_ok=True)
+            kept = ""
+            if executed.exists():
+                shutil.move(executed, failed)
+                kept = f"the partly executed notebook is {failed}; "
+            if isinstance(err, PapermillExecutionError):
+                what = (f"failed in cell {err.cell_index} (execution count {err.exec_count}): "
+                        f"{err.ename}: {err.evalue}")
+            else:
+                what = f"did not run to the end: {type(err).__name__}: {err}"
+            raise ChapterFailed(f"chapter {stem} {what}\n{kept}the chapter's page was removed") from None
+        _hide_injected_parameters(executed)
+        output.parent.mkdir(parents=True, exist_ok=True)
+        shutil.move(executed, output)
+    failed.unlink(missing_ok=True)
+    return output
+
+
+def run_chapters(
+    names: list[str] | None,
+    profile: str,
+    book_dir: str | os.PathLike = BOOK_DIR,
+    seed: int = 0,
+    extra: dict | None = None,
+    echo=print,
+) -> dict[str, float]:
+    """Execute chapters in book order; returns their wall times in seconds.
+
+    Everything is checked (profile, chapter names, parameters) before the first
+    chapter runs. The times are also written to ``data/results/<profile>/timings.json``.
+    """
+    profile = get_profile(profile).name
+    stems = resolve_chapters(names)
+    plan = plan_parameters(stems, profile, seed, extra)
+    book_dir = prepare_book_dir(book_dir)
+    timings_path = results_dir(profile) / "timings.json"
+    try:
+        timings = json.loads(timings_path.read_text())
+    except (OSError, json.JSONDecodeError):
+        timings = {}
+    durations = {}
+    for i, stem in enumerate(stems, 1):
+        echo(f"[{i}/{len(stems)}] {stem} (profile {profile}) ...", flush=True)
+        start = time.perf_counter()
+        run_chapter(stem, plan[stem], book_dir)
+        durations[stem] = time.perf_counter() - start
+        timings[stem] = round(durations[stem], 1)
+        write_json(timings_path, timings)
+        echo(f"[{i}/{len(stems)}] {stem} done in {durations[stem]:.1f} s", flush=True)
+    return durations
+
+
+def build_book(book_dir: str | os.PathLike = BOOK_DIR, strict: bool = True) -> Path:
+    """Build the Jupyter Book (strict: any warning fails); returns the path of index.html.
+
+    Raises
+    ------
+    FileNotFoundError
+        If a chapter has not been executed, or its last run failed.
+    BuildFailed
+        With the build's first warnings, if the build fails.
+    """
+    book_dir = Path(book_dir)
+    missing = [s for s in chapters() if not (book_dir / "chapters" / f"{s}.ipynb").exists()]
+    if missing:
+        failed = [s for s in missing if (book_dir / "_failed" / f"{s}.ipynb").exists()]
+        detail = f"; the last run of {', '.join(failed)} failed (see {book_dir / '_failed'})" if failed else ""
+        raise FileNotFoundError(
+            f"chapters not executed yet: {', '.join(missing)}{detail} (run `python -m dkrc_lib run` first)"
+        )
+    exe = Path(sys.executable).with_name("jupyter-book")
+    cmd = [str(exe if exe.exists() else "jupyter-book"), "build", str(book_dir)]
+    if strict:
+        cmd += ["-W", "-n", "--keep-going"]
+    result = subprocess.run(cmd, capture_output=True, text=True)
+    sys.stdout.write(result.stdout[-2000:] if result.returncode == 0 else "")
+    if result.returncode != 0:
+        lines = re.sub(r"\x1b\[[0-9;]*m", "", result.stdout + "\n" + result.stderr).splitlines()
+        warnings = [ln for ln in lines if re.search(r"\b(WARNING|ERROR|CRITICAL)\b", ln)]
+        shown = "\n".join(warnings[:10]) or "\n".join(lines[-10:])
+        more = f"\n... and {len(warnings) - 10} more" if len(warnings) > 10 else ""
+        raise BuildFailed(f"the book did not build ({len(warnings)} warnings or errors):\n{shown}{more}")
+    index = book_dir / "_build" / "html" / "index.html"
+    if not index.exists():
+        raise BuildFailed(f"the build wrote no {index}")
+    return index.resolve()

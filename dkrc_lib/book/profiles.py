@@ -1,0 +1,133 @@
+"""Run profiles: the one place where the scale of every experiment is set.
+
+A chapter asks for its settings by name (``get_profile(profile)``) instead of
+copying numbers into its parameters cell. ``"paper"`` is the paper's scale;
+``"quick"`` is a smoke-test scale for CI, chosen so that every chapter runs in
+seconds while exercising the same code paths.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..config import Config, check_int
+
+__all__ = ["Profile", "PROFILES", "get_profile", "profile_names"]
+
+
+@dataclass(frozen=True)
+class Profile(Config):
+    """Scale of one build of the companion."""
+
+    name: str
+    """Identifier, used in artifact and result paths."""
+    description: str
+    """One line for humans."""
+    n_eval_episodes: int
+    """Games from random starts used to evaluate a controller."""
+    n_train_seeds: int
+    """Independent training seeds for learned controllers."""
+    dkrc_transitions: int
+    """Transitions of training data for DKRC (the paper's K)."""
+    dkrc_epochs: int
+    """DKRC training epochs (the paper: 70)."""
+    ddpg_steps: int
+    """DDPG environment steps (the paper: 5e4)."""
+    sb3_steps: int
+    """stable-baselines3 DDPG environment steps (rl-zoo: 2e4)."""
+    dp_grid: tuple[int, int]
+    """(angle, velocity) grid points of the dynamic-programming optimum."""
+    n_ablation_episodes: int
+    """Games of each row of an ablation or horizon study."""
+    deployment_games: int
+    """Games of the deployment figures (the paper: 50)."""
+    test_episodes: int
+    """Held-out episodes of the prediction-error study."""
+    angle_step_deg: int
+    """Step of the grids of starting angles from rest (degrees)."""
+    sweep_engine: str = "serial"
+    """Engine of the book's sweeps: ``"serial"`` or ``"ray"`` (local Ray, or RAY_ADDRESS)."""
+    sweep_episodes: int = 20
+    """Evaluation games of each task of the book's sweeps."""
+    dp_actions: int = 41
+    """Torques on the grid of the dynamic-programming recursion."""
+    dp_policy_actions: int = 161
+    """Torques the optimum's one-step look-ahead chooses among."""
+    episode_steps: int = 200
+    """Steps of one game (Gymnasium's time limit)."""
+
+    def __post_init__(self):
+        for name in ("n_eval_episodes", "n_train_seeds", "dkrc_transitions", "dkrc_epochs", "ddpg_steps",
+                     "sb3_steps", "n_ablation_episodes", "deployment_games", "test_episodes", "angle_step_deg",
+                     "episode_steps"):
+            check_int(name, getattr(self, name))
+        check_int("sweep_episodes", self.sweep_episodes)
+        if self.sweep_engine not in ("serial", "ray"):
+            raise ValueError(f"sweep_engine must be 'serial' or 'ray', got {self.sweep_engine!r}")
+        for name in ("dp_actions", "dp_policy_actions"):
+            check_int(name, getattr(self, name), minimum=2)
+        if len(self.dp_grid) != 2:
+            raise ValueError(f"dp_grid must be (angles, velocities), got {self.dp_grid!r}")
+        for n in self.dp_grid:
+            check_int("dp_grid", n, minimum=2)
+
+
+PROFILES: dict[str, Profile] = {
+    "quick": Profile(
+        name="quick",
+        description="smoke test for CI: tiny budgets, same code paths",
+        n_eval_episodes=4,
+        n_train_seeds=1,
+        dkrc_transitions=400,
+        dkrc_epochs=3,
+        ddpg_steps=600,
+        sb3_steps=600,
+        dp_grid=(61, 41),
+        n_ablation_episodes=2,
+        deployment_games=4,
+        test_episodes=4,
+        angle_step_deg=10,
+        sweep_engine="serial",
+        sweep_episodes=2,
+    ),
+    "paper": Profile(
+        name="paper",
+        description="the paper's scale, with several seeds",
+        n_eval_episodes=100,
+        n_train_seeds=5,
+        dkrc_transitions=2000,
+        dkrc_epochs=70,
+        ddpg_steps=50_000,
+        sb3_steps=20_000,
+        dp_grid=(301, 201),
+        n_ablation_episodes=50,
+        deployment_games=50,
+        test_episodes=20,
+        angle_step_deg=1,
+        sweep_engine="ray",
+        sweep_episodes=20,
+    ),
+}
+
+
+def profile_names() -> list[str]:
+    """Names of the known profiles."""
+    return list(PROFILES)
+
+
+def get_profile(name: str | Profile) -> Profile:
+    """Return the profile called ``name``.
+
+    Raises
+    ------
+    ValueError
+        If no profile has that name.
+    """
+    if isinstance(name, Profile):
+        return name
+    try:
+        return PROFILES[name]
+    except (KeyError, TypeError):
+        raise ValueError(
+            f"unknown profile {name!r}; choose one of {', '.join(PROFILES)}"
+        ) from None

@@ -1,0 +1,112 @@
+"""Comparing controllers: every controller on the same games, summarised in one table."""
+
+from __future__ import annotations
+
+import hashlib
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import registry
+from .artifacts import ArtifactError, read_json, write_json
+from .book.paths import results_dir
+from .book.profiles import get_profile
+from .config import check_int
+from .evaluate.metrics import mean_ci
+from .evaluate.rollouts import EVAL_SEED, evaluate
+
+__all__ = ["code_hash", "cache_key", "evaluate_controllers", "summarise"]
+
+
+@lru_cache(maxsize=1)
+def code_hash() -> str:
+    """Hash of the library's source: cached evaluations are reused only by the same code."""
+    h = hashlib.sha256()
+    root = Path(__file__).parent
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_key(name: str, profile: str, seed: int) -> dict:
+    """What a cached evaluation of a controller depends on: the library's code and its artifacts."""
+    h = hashlib.sha256()
+    for path in registry.controller_artifacts(name, profile, seed):
+        if path.exists():
+            h.update(path.read_bytes())
+    return {"code": code_hash(), "artifacts": h.hexdigest()[:16]}
+
+
+def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: int = EVAL_SEED,
+                         echo=None, cache: bool = True) -> tuple[pd.DataFrame, dict]:
+    """Evaluate controllers on the same ``episodes`` random starts (of ``eval_seed``).
+
+    Learned controllers are evaluated once per training seed (default: the
+    profile's ``n_train_seeds``), the others once. Returns a table with one row per
+    (controller, training seed) and the raw results keyed the same way (their
+    ``returns`` and ``successes``). With ``cache``, results are kept in
+    ``data/results/<profile>/evaluations/`` and reused by a later chapter of the
+    build only when the library's code and the controller's artifacts are unchanged.
+    """
+    scale = get_profile(profile)
+    seeds = list(range(scale.n_train_seeds)) if seeds is None else list(seeds)
+    episodes = scale.n_eval_episodes if episodes is None else check_int("episodes", episodes)
+    unknown = [n for n in names if n not in registry.CONTROLLERS]
+    if unknown:
+        raise ValueError(f"unknown controllers: {unknown}; choose from {', '.join(registry.names())}")
+    rows, raw = [], {}
+    for name in names:
+        for s in (seeds if registry.CONTROLLERS[name].learned else [0]):
+            if echo:
+                echo(f"evaluating {name} (training seed {s}) on {episodes} games")
+            c = registry.load(name, scale.name, s)
+            key = cache_key(name, scale.name, s)
+            path = results_dir(scale.name) / "evaluations" / f"{name}-seed{s}-{episodes}games-starts{eval_seed}.json"
+            res = None
+            if cache and path.exists():
+                try:
+                    stored = read_json(path)
+                    if stored.get("key") == key:
+                        res = {k: np.asarray(v) if k in ("returns", "successes") else v for k, v in stored["result"].items()}
+                except ArtifactError:
+                    res = None
+            if res is None:
+                full = evaluate(c, episodes, eval_seed)
+                res = {k: full[k] for k in ("returns", "successes", "mean", "std", "ci95", "success_rate", "median_ms", "p95_ms")}
+                if cache:
+                    write_json(path, {"key": key, "result": res})
+            raw[(name, s)] = res
+            rows.append({
+                "controller": name, "train seed": s, "mean return": float(res["mean"]), "ci95": float(res["ci95"]),
+                "success rate": float(res["success_rate"]), "median ms/step": float(res["median_ms"]),
+                "p95 ms/step": float(res["p95_ms"]), "train samples": getattr(c, "train_samples", 0),
+                "train seconds": getattr(c, "train_seconds", 0.0),
+            })
+    return pd.DataFrame(rows), raw
+
+
+def summarise(frame: pd.DataFrame, raw: dict, optimum: float | None = None) -> pd.DataFrame:
+    """One row per controller: return (mean and 95% CI over all games of all seeds), the spread
+    of the per-seed means, success rate, return relative to the optimum, samples, time, ms/step."""
+    out = []
+    for name, group in frame.groupby("controller", sort=False):
+        returns = np.concatenate([raw[(name, s)]["returns"] for s in group["train seed"]])
+        succ = np.concatenate([raw[(name, s)]["successes"] for s in group["train seed"]])
+        mean, half = mean_ci(returns)
+        seed_means = group["mean return"].to_numpy()
+        out.append({
+            "controller": name,
+            "seeds": len(group),
+            "mean return": mean,
+            "95% CI": half,
+            "seed means (min to max)": f"{seed_means.min():.0f} to {seed_means.max():.0f}" if len(group) > 1 else "",
+            "success rate": succ.mean(),
+            "vs optimum": (mean / optimum) if optimum else np.nan,
+            "train samples": int(group["train samples"].iloc[0]),
+            "train seconds": float(group["train seconds"].mean()),
+            "median ms/step": float(group["median ms/step"].median()),
+        })
+    return pd.DataFrame(out).set_index("controller")

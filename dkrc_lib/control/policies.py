@@ -1,0 +1,204 @@
+"""Every controller of the companion as a policy: ``reset()`` at a game's start, ``act(obs)``.
+
+``obs`` is Gymnasium's observation ``[cos th, sin th, thdot]`` and ``act`` returns the
+torque as a float32 array of shape (1,), within [-2, 2] N m. Each policy also has
+``name``, ``train_samples`` (environment transitions used to make it) and
+``train_seconds``. The registry (:mod:`dkrc_lib.registry`) builds them by name.
+
+============  ==========================================================================
+policy        acts by
+============  ==========================================================================
+LiftedMPC     MPC on a DKRC model's global lifted model z' = A z + B u, cost on C_z z
+LiftedLQR     u = -K z(x) with K the LQR of the lifted model
+LocalMPC      MPC on local affine models refitted along the previous plan (LTV MPC)
+StateMPC      MPC on a fixed linear model of x - x* in observation coordinates
+AngleLQR      u = -K [theta, thetadot] with a gain from a model in (theta, thetadot)
+DPController  one-step look-ahead on the exact model with dynamic programming's values
+============  ==========================================================================
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..config import check_choice, check_int
+from ..envs import GOAL_OBS, MAX_TORQUE, obs_to_state, pendulum_cost, pendulum_step, unit_circle
+from ..models.costs import OBS_Q, TORQUE_R, angle_stage_cost
+from .lqr import dlqr
+from .mpc import MPC
+
+__all__ = [
+    "MPC_HORIZON",
+    "Policy",
+    "LiftedMPC",
+    "LiftedLQR",
+    "LocalMPC",
+    "StateMPC",
+    "AngleLQR",
+    "DPController",
+]
+
+MPC_HORIZON = 30
+"""Planning steps of every MPC here (1.5 s)."""
+_R = float(TORQUE_R[0, 0])
+
+
+def _obs(obs) -> np.ndarray:
+    obs = np.asarray(obs, dtype=float)
+    if obs.shape != (3,):
+        raise ValueError(f"expected a pendulum observation of shape (3,), got {obs.shape}")
+    return obs
+
+
+class Policy:
+    """Base of the policies: a name, what it cost to make, and a ``reset`` that does nothing."""
+
+    name = "policy"
+    train_samples = 0
+    train_seconds = 0.0
+
+    def reset(self) -> None:
+        """Start of a game."""
+
+    def act(self, obs) -> np.ndarray:  # pragma: no cover - every policy overrides it
+        raise NotImplementedError
+
+
+class LiftedMPC(Policy):
+    """MPC on a DKRC model's global lifted model: z = z(x), plan with (A, B), cost on C_z z."""
+
+    def __init__(self, model, horizon: int = MPC_HORIZON):
+        self.model = model
+        self.mpc = MPC(model.A, model.B, model.C_z, OBS_Q, _R, horizon)
+        self.train_samples, self.train_seconds = model.n_samples, model.train_seconds
+
+    def reset(self):
+        self.mpc.reset()
+
+    def act(self, obs):
+        return np.array([self.mpc.solve(self.model.lift_obs(_obs(obs)))], dtype=np.float32)
+
+    def planned_obs(self) -> np.ndarray | None:
+        """The current plan in observation space, through the decoder ((H+1, 3))."""
+        if self.mpc.plan_z is None:
+            return None
+        return self.model.decode(self.mpc.plan_z)
+
+
+class LiftedLQR(Policy):
+    """``u = clip(-K z(x))`` with K the discrete LQR of (A, B, C_z^T Q C_z, R).
+
+    Raises
+    ------
+    ValueError
+        At construction, when the Riccati equation has no stabilising solution for
+        the learned model.
+    """
+
+    def __init__(self, model):
+        self.model = model
+        Qz = model.C_z.T @ OBS_Q @ model.C_z + 1e-8 * np.eye(model.A.shape[0])
+        try:
+            self.K, _, self.eigenvalues = dlqr(model.A, model.B, Qz, TORQUE_R)
+        except Exception as err:
+            raise ValueError(f"no LQR for this lifted model: {err}") from None
+        self.train_samples, self.train_seconds = model.n_samples, model.train_seconds
+
+    def act(self, obs):
+        u = -self.K @ self.model.lift_obs(_obs(obs))
+        return np.clip(u, -MAX_TORQUE, MAX_TORQUE).astype(np.float32)
+
+
+class LocalMPC(Policy):
+    """MPC with local models refitted at every point of the plan (a time-varying affine model).
+
+    At each step the previous plan, shifted by one step and started from the
+    measured state, is the linearisation trajectory; the first step (no plan yet)
+    rolls the local model out under zero torque. One convex QP per step
+    (a real-time iteration of sequential convex programming).
+
+    Parameters
+    ----------
+    local
+        A :class:`~dkrc_lib.control.local.LocalModel` (or ``TrueLocalModel``).
+    cost
+        ``"obs"``: the quadratic cost on x - x* (``OBS_Q``); ``"angle"``: the
+        environment's angle cost made quadratic around the plan
+        (:func:`~dkrc_lib.models.costs.angle_stage_cost`).
+    """
+
+    def __init__(self, local, horizon: int = MPC_HORIZON, cost: str = "obs",
+                 train_samples: int = 0, train_seconds: float = 0.0):
+        self.cost = check_choice("cost", cost, ("obs", "angle"))
+        self.local = local
+        A0, B0, _ = local.fit(GOAL_OBS[None])
+        self.horizon = check_int("horizon", horizon)
+        self.mpc = MPC(A0[0], B0[0], np.eye(3), OBS_Q, _R, self.horizon)
+        self.train_samples, self.train_seconds = train_samples, train_seconds
+
+    def reset(self):
+        self.mpc.reset()
+
+    def linearisation_points(self, x0) -> np.ndarray:
+        """The H observations the next QP linearises at: the previous plan shifted by one step,
+        started at ``x0`` (the local model's zero-torque rollout when there is no plan)."""
+        if self.mpc.plan_z is None:
+            return self.local.rollout(x0, np.zeros(self.horizon))[:-1]
+        return np.vstack([x0[None], self.mpc.plan_z[2:] + GOAL_OBS])
+
+    def act(self, obs):
+        x0 = unit_circle(_obs(obs))
+        points = self.linearisation_points(x0)
+        As, Bs, cs = self.local.fit(points)
+        stage = angle_stage_cost(points) if self.cost == "angle" else None
+        return np.array([self.mpc.solve_ltv(x0 - GOAL_OBS, As, Bs, cs, stage)], dtype=np.float32)
+
+    def planned_obs(self) -> np.ndarray | None:
+        """The current plan in observation space ((H+1, 3))."""
+        return None if self.mpc.plan_z is None else unit_circle(self.mpc.plan_z + GOAL_OBS)
+
+
+class StateMPC(Policy):
+    """MPC on a fixed linear model of e = x - x* in observation coordinates."""
+
+    def __init__(self, A, B, horizon: int = MPC_HORIZON):
+        self.mpc = MPC(A, B, np.eye(3), OBS_Q, _R, horizon)
+
+    def reset(self):
+        self.mpc.reset()
+
+    def act(self, obs):
+        return np.array([self.mpc.solve(_obs(obs) - GOAL_OBS)], dtype=np.float32)
+
+
+class AngleLQR(Policy):
+    """State feedback ``u = clip(-K [wrap(th), thdot], -2, 2)`` from the observation."""
+
+    def __init__(self, K):
+        self.K = np.asarray(K, dtype=float).reshape(1, 2)
+
+    def act(self, obs) -> np.ndarray:
+        th, thd = obs_to_state(_obs(obs))
+        u = -self.K @ np.array([th, thd])
+        return np.clip(u, -MAX_TORQUE, MAX_TORQUE).astype(np.float32)
+
+
+class DPController(Policy):
+    """Acts optimally for a :class:`~dkrc_lib.control.optimal.ValueGrid` by one-step look-ahead
+    on the exact model, choosing among ``n_actions`` torques."""
+
+    def __init__(self, grid, n_actions: int = 161):
+        self.grid = grid
+        self.actions = np.linspace(-MAX_TORQUE, MAX_TORQUE, check_int("n_actions", n_actions, minimum=2))
+        self.t = 0
+
+    def reset(self):
+        self.t = 0
+
+    def act(self, obs) -> np.ndarray:
+        th, thd = obs_to_state(_obs(obs))
+        t_next = min(self.t + 1, self.grid.steps)
+        nth, nw = pendulum_step(th, thd, self.actions)
+        q = pendulum_cost(th, thd, self.actions) + self.grid.interp(t_next, nth, nw)
+        self.t += 1
+        return np.array([self.actions[int(np.argmin(q))]], dtype=np.float32)

@@ -1,0 +1,190 @@
+"""Measurements on games and models that several chapters make.
+
+Each function answers one question the paper asks of a controller or a model:
+how far the executed game strays from the plan (:func:`plan_gaps`), from which
+starting angles a controller succeeds (:func:`basin`), how much of the state space
+a set of games visits (:func:`cells_visited`), how well a model predicts k steps
+ahead (:func:`prediction_errors`), how strongly one step of full torque moves a
+model's state (:func:`input_authority`), how a controller does from a set of
+named starts (:func:`play_starts`, :func:`starts_table`), and how long an MPC's
+control step takes (:func:`step_times`).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from ..config import check_int
+from ..envs import MAX_SPEED, angle_normalize, state_to_obs
+from .rollouts import Trajectory, rollout
+
+__all__ = [
+    "play_starts",
+    "starts_table",
+    "count_solved",
+    "plan_gaps",
+    "basin",
+    "cells_visited",
+    "prediction_errors",
+    "input_authority",
+    "step_times",
+]
+
+
+def play_starts(controller, starts: dict, steps: int = 200) -> dict[str, Trajectory]:
+    """One game from each named exact start ``{label: (theta0, thetadot0)}``."""
+    return {label: rollout(controller, th0, thd0, steps=steps) for label, (th0, thd0) in starts.items()}
+
+
+def starts_table(runs: dict[str, dict[str, Trajectory]]) -> pd.DataFrame:
+    """Return and success of each controller (outer key) from each start (inner key)."""
+    return pd.DataFrame({
+        (name, column): {label: (tr.ret if column == "return" else tr.success) for label, tr in games.items()}
+        for name, games in runs.items() for column in ("return", "success")
+    })
+
+
+def count_solved(games) -> int:
+    """How many of the games (a dict or a list of trajectories) end in success."""
+    games = games.values() if isinstance(games, dict) else games
+    return int(sum(tr.success for tr in games))
+
+
+def plan_gaps(traj: Trajectory) -> np.ndarray:
+    """Mean distance between planned and executed observation k steps ahead, k = 1..H.
+
+    ``traj`` must have been recorded with ``record_plans=True``; at each step t with a
+    plan p (H+1 planned observations, p[0] at step t), the gap k steps ahead is
+    ``|p[k] - x_{t+k}|`` in ``[cos th, sin th, thdot]``, averaged over every t for
+    which step t+k was played.
+    """
+    if traj.plans is None:
+        raise ValueError("the game was not recorded with record_plans=True")
+    plans = [p for p in traj.plans if p is not None]
+    if not plans:
+        raise ValueError("the controller made no plan in this game")
+    obs = state_to_obs(traj.theta, traj.thetadot)
+    horizon = max(len(p) for p in plans) - 1
+    gaps = np.full((len(traj.plans), horizon), np.nan)
+    for t, plan in enumerate(traj.plans):
+        if plan is None:
+            continue
+        for k in range(1, min(len(plan) - 1, len(obs) - 1 - t) + 1):
+            gaps[t, k - 1] = np.linalg.norm(plan[k] - obs[t + k])
+    return np.nanmean(gaps, axis=0)
+
+
+def basin(angles, successes) -> float:
+    """The largest angle a of the sorted grid ``angles`` such that every start from the first to a succeeds.
+
+    Returns the angle before the first failure (``nan`` when the very first fails),
+    or the last angle when none fails.
+    """
+    angles = np.asarray(angles, dtype=float)
+    successes = np.asarray(successes, dtype=bool)
+    if angles.ndim != 1 or angles.shape != successes.shape or angles.size == 0:
+        raise ValueError("angles and successes must be 1-d arrays of the same, non-zero length")
+    if np.any(np.diff(angles) <= 0):
+        raise ValueError("angles must be strictly increasing")
+    fails = np.flatnonzero(~successes)
+    if fails.size == 0:
+        return float(angles[-1])
+    return float(angles[fails[0] - 1]) if fails[0] > 0 else float("nan")
+
+
+def cells_visited(theta, thetadot, n: int = 64) -> int:
+    """Cells of an n x n grid over [-pi, pi) x [-8, 8] that the states (theta, thetadot) visit."""
+    n = check_int("n", n)
+    th = angle_normalize(np.asarray(theta, dtype=float))
+    i = np.clip(((th + np.pi) / (2 * np.pi) * n).astype(int), 0, n - 1)
+    j = np.clip(((np.asarray(thetadot, dtype=float) + MAX_SPEED) / (2 * MAX_SPEED) * n).astype(int), 0, n - 1)
+    return int(np.unique(i * n + j).size)
+
+
+def prediction_errors(step: Callable, data, horizons, n_starts: int = 40, seed: int = 0) -> dict[int, float]:
+    """Mean open-loop prediction error of a model ``step(x, u) -> x'`` k steps ahead.
+
+    From ``n_starts`` random (episode, time) starts of ``data`` (a
+    :class:`~dkrc_lib.learn.transitions.Transitions`), the model is rolled out under
+    the recorded torques; the error after k steps is the Euclidean distance to the
+    recorded observation. Returns ``{k: mean error}`` for each k of ``horizons``.
+    """
+    horizons = sorted({check_int("horizon", int(h) if isinstance(h, np.integer) else h) for h in horizons})
+    if not horizons:
+        raise ValueError("horizons must name at least one horizon")
+    n_starts = check_int("n_starts", n_starts)
+    n_episodes, n_steps = data.u.shape[:2]
+    if horizons[-1] > n_steps:
+        raise ValueError(f"horizon {horizons[-1]} exceeds the episode length {n_steps}")
+    rng = np.random.default_rng(seed)
+    errors: dict[int, list[float]] = {k: [] for k in horizons}
+    for _ in range(n_starts):
+        e, t0 = rng.integers(n_episodes), rng.integers(n_steps - horizons[-1] + 1)
+        x = data.obs[e, t0]
+        for k in range(1, horizons[-1] + 1):
+            x = step(x, data.u[e, t0 + k - 1, 0])
+            if k in errors:
+                errors[k].append(float(np.linalg.norm(x - data.obs[e, t0 + k])))
+    return {k: float(np.mean(v)) for k, v in errors.items()}
+
+
+def input_authority(B, z, umax: float = 2.0) -> float:
+    """How far one step of full input moves the state, ``|B| umax``, relative to the spread of ``z``.
+
+    ``z`` (n_samples, n) are the model's states over the data; the spread is the
+    root-mean-square distance from their mean. A model whose input barely moves the
+    state relative to the data it describes cannot steer it.
+    """
+    z = np.atleast_2d(np.asarray(z, dtype=float))
+    B = np.asarray(B, dtype=float)
+    if B.shape[0] != z.shape[1]:
+        raise ValueError(f"B has {B.shape[0]} rows but z has {z.shape[1]} columns")
+    spread = np.sqrt(((z - z.mean(0)) ** 2).sum(1).mean())
+    if spread == 0:
+        raise ValueError("z has no spread")
+    return float(np.linalg.norm(B) * umax / spread)
+
+
+def step_times(controller, theta0: float, thetadot0: float, steps: int = 200) -> dict[str, float]:
+    """Time of an MPC controller's control steps over one game from ``(theta0, thetadot0)``.
+
+    Parameters
+    ----------
+    controller
+        A policy with an ``mpc`` attribute (:class:`~dkrc_lib.control.mpc.MPC`), whose
+        ``solver_seconds`` records the QP solver's own time of every solve.
+    theta0, thetadot0
+        The game's exact initial state.
+    steps
+        The game's length.
+
+    Returns
+    -------
+    dict
+        ``median ms/step`` and ``p95 ms/step`` (the whole ``act`` call), ``solver ms (median)``
+        (the solver's own time), ``outside the solver ms (median)`` (the median of each
+        step's time minus its solver time: cvxpy's parameter handling, lifting, local fits,
+        condensing) and ``game wall time (s)`` (the game, environment included).
+
+    Raises
+    ------
+    TypeError
+        If the controller has no MPC.
+    """
+    mpc = getattr(controller, "mpc", None)
+    if mpc is None or not hasattr(mpc, "solver_seconds"):
+        raise TypeError(f"{type(controller).__name__} has no MPC whose solver time could be measured")
+    controller.reset()
+    start = time.perf_counter()
+    traj = rollout(controller, theta0, thetadot0, steps=steps)
+    wall = time.perf_counter() - start
+    solver = np.asarray(mpc.solver_seconds, dtype=float) * 1e3
+    total = traj.act_seconds * 1e3
+    return {"median ms/step": float(np.median(total)), "p95 ms/step": float(np.percentile(total, 95)),
+            "solver ms (median)": float(np.median(solver)),
+            "outside the solver ms (median)": float(np.median(total - solver)),
+            "game wall time (s)": wall}

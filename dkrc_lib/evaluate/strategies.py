@@ -1,0 +1,286 @@
+"""Control strategies side by side: how two controllers play the same games (the paper's section 4.1).
+
+The paper compares DDPG and DKRC by the way they swing the pendulum up from its
+five starts (Figs. traj_*), by where their trajectories go over many games (Fig.
+deployment) and by the "energy" of the states they visit (Fig. pendulum_energy).
+This module turns each of those readings into numbers:
+
+* :func:`strategy_table` -- per start and controller: when it settles, how much
+  torque it spends, where it ends, and which way it swings up (:func:`winding`);
+* :func:`compare_strategies` -- the counts the paper's statements are about
+  (same direction, who settles sooner, who spends less torque, who ends upright);
+* :func:`stack_games` and :func:`deployment_summary` -- every state of many games,
+  with the paper's :func:`energy`, and how much of the state space they cover;
+* :func:`mean_learning_curve` -- the mean over training seeds of a learning curve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from ..config import check_int
+from ..envs import DT, angle_normalize
+from .analysis import cells_visited
+from .metrics import SUCCESS_ANGLE, settling_step
+from .rollouts import Trajectory
+
+__all__ = [
+    "FINAL_STEPS",
+    "energy",
+    "winding",
+    "strategy_row",
+    "strategy_table",
+    "StrategyComparison",
+    "compare_strategies",
+    "stack_games",
+    "deployment_summary",
+    "mean_learning_curve",
+]
+
+FINAL_STEPS = 20
+"""Steps at the end of a game over which the final angle and torque are averaged."""
+
+
+def energy(theta, thetadot, u) -> np.ndarray:
+    r"""The paper's "energy" of a state and its torque, as the paper defines it (section 4.1).
+
+    .. math:: E = \tfrac12 \dot\theta^2 + \cos\theta + u
+
+    Parameters
+    ----------
+    theta, thetadot, u
+        Angle (rad, upright at 0), angular velocity (rad/s) and torque (N m), arrays
+        of one shape (or broadcastable).
+
+    Returns
+    -------
+    numpy.ndarray
+        The term, elementwise.
+
+    Notes
+    -----
+    This is the term the paper writes, not the pendulum's mechanical energy (which
+    would be :math:`\tfrac12 m l^2 \dot\theta^2 + m g l \cos\theta` and has no torque
+    in it); it is used as written so that the figure reads as the paper's.
+
+    Examples
+    --------
+    >>> float(energy(0.0, 2.0, 0.5))
+    3.5
+    """
+    theta, thetadot, u = (np.asarray(v, dtype=float) for v in (theta, thetadot, u))
+    return 0.5 * thetadot**2 + np.cos(theta) + u
+
+
+def winding(theta) -> int:
+    """The number of whole turns of a game's unwrapped angle at its end, ``round(theta[-1] / 2 pi)``.
+
+    Two games from the same start that end with the same winding swung up the same
+    way (through the same number of turns, in the same direction).
+
+    Examples
+    --------
+    >>> winding([3.0, 4.0, 2 * 3.14159])
+    1
+    """
+    theta = np.asarray(theta, dtype=float)
+    if theta.ndim != 1 or theta.size == 0:
+        raise ValueError("theta must be a non-empty 1-d series")
+    return int(np.round(theta[-1] / (2 * np.pi)))
+
+
+def strategy_row(traj: Trajectory, final_steps: int = FINAL_STEPS) -> dict:
+    """How one game was played: its return, settling time, torque, final offset and winding.
+
+    Parameters
+    ----------
+    traj
+        A recorded game.
+    final_steps
+        Steps at the end over which the final ``|theta|`` and ``|u|`` are averaged.
+
+    Returns
+    -------
+    dict
+        ``return``; ``settles at (s)`` (the time from which the state stays within
+        |theta| <= 0.1 rad, |thetadot| <= 0.5 rad/s to the end,
+        :func:`~dkrc_lib.evaluate.metrics.settling_step`; ``nan`` if it does not);
+        ``mean |u| (N m)`` over the game; ``final |theta| (rad)`` and ``final |u| (N m)``,
+        means over the last ``final_steps`` steps; ``winding`` (:func:`winding`).
+    """
+    final_steps = check_int("final_steps", final_steps)
+    step = settling_step(traj.theta, traj.thetadot)
+    return {
+        "return": traj.ret,
+        "settles at (s)": np.nan if step is None else step * DT,
+        "mean |u| (N m)": float(np.abs(traj.u).mean()),
+        "final |theta| (rad)": float(np.abs(traj.theta_wrapped[-final_steps:]).mean()),
+        "final |u| (N m)": float(np.abs(traj.u[-final_steps:]).mean()),
+        "winding": winding(traj.theta),
+    }
+
+
+def strategy_table(runs: dict[str, dict[str, Trajectory]], final_steps: int = FINAL_STEPS) -> pd.DataFrame:
+    """:func:`strategy_row` of every game, indexed by (start, method).
+
+    Parameters
+    ----------
+    runs
+        ``{method: {start label: trajectory}}``, every method played from the same starts
+        (e.g. :func:`~dkrc_lib.evaluate.analysis.play_starts` of each controller).
+    final_steps
+        See :func:`strategy_row`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per (start, method), starts in the order of the first method's games.
+    """
+    if not runs:
+        raise ValueError("runs must hold at least one method")
+    labels = list(next(iter(runs.values())))
+    for method, games in runs.items():
+        if list(games) != labels:
+            raise ValueError(f"method {method!r} was not played from the same starts as the others")
+    rows = [{"start": label, "method": method, **strategy_row(runs[method][label], final_steps)}
+            for label in labels for method in runs]
+    return pd.DataFrame(rows).set_index(["start", "method"])
+
+
+@dataclass(frozen=True)
+class StrategyComparison:
+    """Counts of :func:`compare_strategies`: how ``first`` plays the starts against ``second``."""
+
+    first: str
+    """The method the counts are about (e.g. "DDPG")."""
+    second: str
+    """The method it is compared with (e.g. "DKRC")."""
+    n_starts: int
+    """Starts played by both."""
+    same_winding: int
+    """Starts from which both swing up the same way (same :func:`winding`)."""
+    right_starts: tuple[str, ...]
+    """The starts on the right side (negative initial angle)."""
+    first_sooner_right: int
+    """Right-side starts from which ``first`` settles sooner (a method that never settles is never sooner)."""
+    first_less_torque: int
+    """Starts from which ``first`` spends the smaller mean ``|u|``."""
+    final_theta: dict
+    """Mean over the starts of each method's final ``|theta|`` (rad)."""
+    final_u: dict
+    """Mean over the starts of each method's final ``|u|`` (N m)."""
+    upright_at_end: dict
+    """Starts from which each method's final ``|theta|`` is below the success angle (0.1 rad)."""
+
+
+def compare_strategies(table: pd.DataFrame, first: str, second: str, right_starts) -> StrategyComparison:
+    """The paper's statements about two strategies, counted over the starts of a :func:`strategy_table`.
+
+    Parameters
+    ----------
+    table
+        A :func:`strategy_table` holding both methods.
+    first, second
+        The two methods (``first`` is the subject of the counts).
+    right_starts
+        Labels of the starts on the right side of the upright (the paper's "right").
+
+    Returns
+    -------
+    StrategyComparison
+
+    Notes
+    -----
+    A settling time is ``nan`` when a method does not settle; it counts as later than
+    any time, so a method that settles is sooner than one that does not.
+    """
+    methods = set(table.index.get_level_values("method"))
+    for m in (first, second):
+        if m not in methods:
+            raise ValueError(f"method {m!r} is not in the table; it has {sorted(methods)}")
+    wide = table.unstack("method")
+    right_starts = tuple(right_starts)
+    unknown = [s for s in right_starts if s not in wide.index]
+    if unknown:
+        raise ValueError(f"right_starts {unknown} are not starts of the table")
+    settle = wide["settles at (s)"].fillna(np.inf)
+    sooner = settle.loc[list(right_starts), first] < settle.loc[list(right_starts), second]
+    per = {m: table.xs(m, level="method") for m in (first, second)}
+    return StrategyComparison(
+        first=first,
+        second=second,
+        n_starts=len(wide),
+        same_winding=int((wide[("winding", first)] == wide[("winding", second)]).sum()),
+        right_starts=right_starts,
+        first_sooner_right=int(sooner.sum()),
+        first_less_torque=int((wide[("mean |u| (N m)", first)] < wide[("mean |u| (N m)", second)]).sum()),
+        final_theta={m: float(t["final |theta| (rad)"].mean()) for m, t in per.items()},
+        final_u={m: float(t["final |u| (N m)"].mean()) for m, t in per.items()},
+        upright_at_end={m: int((t["final |theta| (rad)"] < SUCCESS_ANGLE).sum()) for m, t in per.items()},
+    )
+
+
+def stack_games(trajectories) -> dict[str, np.ndarray]:
+    """Every recorded state of a set of games, concatenated.
+
+    Returns
+    -------
+    dict
+        ``theta`` (unwrapped), ``theta_w`` (wrapped to [-pi, pi)), ``thetadot``, ``u``,
+        ``cost`` (per step) and ``energy`` (:func:`energy`), one entry per step of every game.
+    """
+    trajectories = list(trajectories)
+    if not trajectories:
+        raise ValueError("need at least one game")
+    out = {k: np.concatenate([getattr(t, k) for t in trajectories]) for k in ("theta", "thetadot", "u", "cost")}
+    out["theta_w"] = angle_normalize(out["theta"])
+    out["energy"] = energy(out["theta"], out["thetadot"], out["u"])
+    return out
+
+
+def deployment_summary(stacks: dict[str, dict[str, np.ndarray]], grid: int = 64) -> pd.DataFrame:
+    """Coverage and energy of each method's games (:func:`stack_games`), one row per method.
+
+    Columns: ``grid cells visited`` (of a ``grid`` x ``grid`` grid over
+    [-pi, pi) x [-8, 8], :func:`~dkrc_lib.evaluate.analysis.cells_visited`),
+    ``mean energy``, ``median energy`` and ``mean cost per step``.
+    """
+    return pd.DataFrame({
+        m: {"grid cells visited": cells_visited(d["theta"], d["thetadot"], grid),
+            "mean energy": float(d["energy"].mean()), "median energy": float(np.median(d["energy"])),
+            "mean cost per step": float(d["cost"].mean())}
+        for m, d in stacks.items()
+    }).T
+
+
+def mean_learning_curve(histories, steps_key: str = "eval_steps",
+                        values_key: str = "eval_returns") -> tuple[np.ndarray, np.ndarray]:
+    """The mean over training seeds of a learning curve, up to the shortest seed's.
+
+    Parameters
+    ----------
+    histories
+        Training histories (dicts), one per seed, each with ``steps_key`` and ``values_key``.
+
+    Returns
+    -------
+    steps, mean
+        The common evaluation steps and the mean of the values there.
+
+    Raises
+    ------
+    ValueError
+        If there is no history, or the seeds were evaluated at different steps.
+    """
+    histories = list(histories)
+    if not histories:
+        raise ValueError("need at least one history")
+    n = min(len(h[values_key]) for h in histories)
+    steps = np.asarray(histories[0][steps_key][:n])
+    for h in histories[1:]:
+        if not np.array_equal(np.asarray(h[steps_key][:n]), steps):
+            raise ValueError("the histories were evaluated at different steps")
+    return steps, np.mean([np.asarray(h[values_key][:n], dtype=float) for h in histories], axis=0)

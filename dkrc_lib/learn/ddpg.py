@@ -1,0 +1,294 @@
+"""Deep Deterministic Policy Gradient (DDPG), written out as the paper's section 2.2 states it.
+
+Four networks -- actor mu(x), critic Q(x, u) and their target copies mu', Q' --
+and a replay buffer R of transitions (x_t, u_t, r_t, x_{t+1}). Each environment
+step stores one transition and makes one update on a random mini-batch of N:
+
+* critic, eq. error_loss: ``e_t = r_t + gamma Q'(x_{t+1}, mu'(x_{t+1})) - Q(x_t, u_t)``,
+  ``L = (1/N) sum_t e_t^2``;
+* actor, eqs. DDPG_grad and policy: ascend
+  ``(1/N) sum_t grad_u Q(x, u)|_{u = mu(x_t)} grad_theta mu(x_t)``,
+  i.e. minimise ``-(1/N) sum_t Q(x_t, mu(x_t))``;
+* targets, eq. target_nn: ``theta' <- tau theta + (1 - tau) theta'``.
+
+The reward is the environment's, minus the cost of eq. reward. Pendulum-v1 never
+terminates; its 200-step time limit is a truncation, so the target bootstraps
+through it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from .. import artifacts
+from ..config import Config, check_choice, check_int, check_positive, check_seed
+from ..envs import MAX_TORQUE, make_pendulum
+from .nets import mlp, use_one_thread
+
+__all__ = ["DDPGConfig", "PAPER_TABLE", "ReplayBuffer", "Actor", "Critic", "OUNoise", "train_ddpg", "DDPGPolicy"]
+
+
+@dataclass(frozen=True)
+class DDPGConfig(Config):
+    """Everything that defines one DDPG run. The defaults are the paper's table (my-label)."""
+
+    total_steps: int = 50_000
+    """Environment steps, one update each (the paper's "5e4 training epochs", read as steps)."""
+    buffer_size: int = 1_000_000
+    """Replay buffer capacity (the paper: 1e6)."""
+    batch_size: int = 64
+    """Mini-batch size N (the paper: 64)."""
+    gamma: float = 0.9
+    """Discount factor (the paper: 0.9)."""
+    tau: float = 0.001
+    """Target update rate (the paper: 0.001)."""
+    actor_lr: float = 1e-3
+    """Actor learning rate (the paper: 1e-3; the authors' code: 1e-4)."""
+    critic_lr: float = 1e-2
+    """Critic learning rate (the paper: 1e-2; the authors' code: 1e-3)."""
+    hidden: tuple[int, ...] = (400, 300)
+    """Hidden widths of actor and critic (not in the paper; the authors' code: 400-300 ReLU)."""
+    noise: str = "ou"
+    """Exploration noise: "ou" (Ornstein-Uhlenbeck, the authors' code) or "gaussian"."""
+    noise_sigma: float = 0.2
+    """Noise scale, in units of the action range [-1, 1] (the authors' code: 0.2)."""
+    ou_theta: float = 0.15
+    """Mean reversion of the OU noise (the authors' code: 0.15)."""
+    learning_starts: int = 1_000
+    """Steps of uniformly random actions before the first update (not in the paper)."""
+    eval_every: int = 5_000
+    """Evaluate the greedy policy every so many steps (for the learning curve)."""
+    eval_games: int = 5
+    """Games of each evaluation (their starts are fixed and are not the book's evaluation games)."""
+
+    def __post_init__(self):
+        for name in ("total_steps", "buffer_size", "batch_size", "eval_every", "eval_games"):
+            check_int(name, getattr(self, name))
+        for width in self.hidden:
+            check_int("hidden", width)
+        check_int("learning_starts", self.learning_starts, minimum=0)
+        if not 0 < check_positive("gamma", self.gamma) < 1 or not check_positive("tau", self.tau) <= 1:
+            raise ValueError("gamma must be in (0, 1) and tau in (0, 1]")
+        check_positive("actor_lr", self.actor_lr)
+        check_positive("critic_lr", self.critic_lr)
+        check_positive("noise_sigma", self.noise_sigma, allow_zero=True)
+        check_positive("ou_theta", self.ou_theta, allow_zero=True)
+        check_choice("noise", self.noise, ("ou", "gaussian"))
+
+
+PAPER_TABLE = {"total_steps": "ddpg_epochs", "buffer_size": "ddpg_buffer_size", "batch_size": "ddpg_batch_size",
+               "gamma": "ddpg_gamma", "tau": "ddpg_tau", "actor_lr": "ddpg_actor_lr", "critic_lr": "ddpg_critic_lr"}
+"""Which :class:`DDPGConfig` field is which value of the paper's table (names in ``data/paper/values.json``)."""
+
+
+class ReplayBuffer:
+    """A ring buffer of transitions (x, u, r, x')."""
+
+    def __init__(self, capacity: int, obs_dim: int = 3, act_dim: int = 1):
+        self.capacity, self.size, self._next = capacity, 0, 0
+        self.x = np.zeros((capacity, obs_dim), np.float32)
+        self.u = np.zeros((capacity, act_dim), np.float32)
+        self.r = np.zeros((capacity, 1), np.float32)
+        self.x1 = np.zeros((capacity, obs_dim), np.float32)
+
+    def add(self, x, u, r, x1) -> None:
+        i = self._next
+        self.x[i], self.u[i], self.r[i], self.x1[i] = x, u, r, x1
+        self._next = (i + 1) % self.capacity
+        self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, n: int, rng: np.random.Generator):
+        idx = rng.integers(0, self.size, size=n)
+        return tuple(torch.as_tensor(a[idx]) for a in (self.x, self.u, self.r, self.x1))
+
+
+class Actor(nn.Module):
+    """mu(x): observation -> action in [-1, 1] (tanh); the torque is 2 * action."""
+
+    def __init__(self, hidden=(400, 300)):
+        super().__init__()
+        self.net = mlp([3, *hidden, 1], nn.ReLU, nn.Tanh())
+
+    def forward(self, x):
+        return self.net(x)
+
+
+class Critic(nn.Module):
+    """Q(x, u): observation and action -> value."""
+
+    def __init__(self, hidden=(400, 300)):
+        super().__init__()
+        self.net = mlp([4, *hidden, 1], nn.ReLU)
+
+    def forward(self, x, u):
+        return self.net(torch.cat([x, u], dim=-1))
+
+
+class OUNoise:
+    """Ornstein-Uhlenbeck noise ``n' = n - theta n + sigma N(0, 1)`` (reset at each game)."""
+
+    def __init__(self, sigma: float, theta: float, rng: np.random.Generator):
+        self.sigma, self.theta, self.rng, self.state = sigma, theta, rng, 0.0
+
+    def reset(self):
+        self.state = 0.0
+
+    def __call__(self) -> float:
+        self.state += -self.theta * self.state + self.sigma * self.rng.normal()
+        return self.state
+
+
+def _soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
+    # eq. target_nn: theta' <- tau theta + (1 - tau) theta'
+    with torch.no_grad():
+        for t, s in zip(target.parameters(), source.parameters()):
+            t.mul_(1 - tau).add_(s, alpha=tau)
+
+
+def _config_classes() -> dict:
+    from .sb3 import SB3Config
+
+    return {"DDPGConfig": DDPGConfig, "SB3Config": SB3Config}
+
+
+class DDPGPolicy:
+    """The trained actor as a controller: ``act(obs) = 2 * mu(obs)``.
+
+    ``cfg`` is the configuration it was trained with: a :class:`DDPGConfig`, or an
+    :class:`~dkrc_lib.learn.sb3.SB3Config` for a stable-baselines3 agent.
+    """
+
+    def __init__(self, actor: Actor, cfg, history: dict, train_seconds: float, seed: int):
+        self.actor, self.cfg, self.history, self.train_seconds, self.seed = actor.eval(), cfg, history, train_seconds, seed
+        self.train_samples = cfg.total_steps
+
+    def reset(self):
+        pass
+
+    @torch.no_grad()
+    def act(self, obs) -> np.ndarray:
+        obs = np.asarray(obs, dtype=np.float32)
+        if obs.shape != (3,):
+            raise ValueError(f"expected an observation of shape (3,), got {obs.shape}")
+        a = self.actor(torch.as_tensor(obs))
+        return (MAX_TORQUE * a.numpy()).astype(np.float32).reshape(1)
+
+    def save(self, stem: str | Path) -> Path:
+        tensors = {f"actor.{k}": v for k, v in self.actor.state_dict().items()}
+        meta = {"kind": "ddpg", "config_class": type(self.cfg).__name__, "config": self.cfg.to_dict(),
+                "seed": self.seed, "train_seconds": self.train_seconds, "history": self.history}
+        return artifacts.save_tensors(stem, tensors, meta)
+
+    @classmethod
+    def load(cls, stem: str | Path, cfg=None, seed: int | None = None) -> "DDPGPolicy":
+        """Load a saved policy; with ``cfg``/``seed`` given, refuse one trained with others.
+
+        Raises
+        ------
+        ArtifactError
+            If the files are missing or corrupt, or were trained with another configuration.
+        """
+        expect = {}
+        if cfg is not None:
+            expect["config_class"] = type(cfg).__name__
+            expect["config"] = cfg.to_dict()
+        if seed is not None:
+            expect["seed"] = seed
+        tensors, meta = artifacts.load_tensors(stem, "ddpg", expect=expect)
+        try:
+            cfg = _config_classes()[meta["config_class"]].from_dict(meta["config"])
+            actor = Actor(cfg.hidden)
+            actor.load_state_dict({k[len("actor."):]: v for k, v in tensors.items()})
+        except (KeyError, RuntimeError, ValueError, TypeError) as err:
+            raise artifacts.ArtifactError(f"{stem}: the artifact does not fit its config: {err}") from None
+        return cls(actor, cfg, meta["history"], meta["train_seconds"], meta["seed"])
+
+
+def _greedy_return(actor: Actor, starts: list[int]) -> float:
+    from ..evaluate.rollouts import rollout
+
+    policy = DDPGPolicy(actor, DDPGConfig(), {}, 0.0, 0)
+    out = float(np.mean([rollout(policy, seed=s).ret for s in starts]))
+    actor.train()
+    return out
+
+
+def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> DDPGPolicy:
+    """Train DDPG on Pendulum-v1; returns the greedy policy and its history.
+
+    ``history`` holds ``episode_steps``/``episode_returns`` (the training games,
+    noise included) and ``eval_steps``/``eval_returns`` (the greedy policy on fixed
+    starts every ``eval_every`` steps).
+    """
+    from tqdm import tqdm
+
+    from ..evaluate.rollouts import curve_starts
+
+    seed = check_seed(seed)
+    use_one_thread()
+    torch.manual_seed(seed)
+    rng = np.random.default_rng([seed, 0xDD96])
+    start = time.perf_counter()
+    env = make_pendulum(seed=seed)
+    actor, critic = Actor(cfg.hidden), Critic(cfg.hidden)
+    actor_t, critic_t = Actor(cfg.hidden), Critic(cfg.hidden)
+    actor_t.load_state_dict(actor.state_dict())
+    critic_t.load_state_dict(critic.state_dict())
+    opt_a = torch.optim.Adam(actor.parameters(), lr=cfg.actor_lr)
+    opt_c = torch.optim.Adam(critic.parameters(), lr=cfg.critic_lr)
+    buffer = ReplayBuffer(min(cfg.buffer_size, cfg.total_steps))
+    noise = OUNoise(cfg.noise_sigma, cfg.ou_theta, rng)
+    eval_starts = curve_starts(cfg.eval_games, seed)
+    history = {"episode_steps": [], "episode_returns": [], "eval_steps": [], "eval_returns": [], "critic_loss": []}
+    obs, _ = env.reset(seed=seed)
+    ep_return, losses = 0.0, []
+    for step in tqdm(range(1, cfg.total_steps + 1), desc="DDPG steps", disable=not progress, leave=False):
+        # act: the actor plus exploration noise (uniform actions before learning starts)
+        if step <= cfg.learning_starts:
+            a = rng.uniform(-1, 1, size=1)
+        else:
+            with torch.no_grad():
+                a = actor(torch.as_tensor(obs)).numpy()
+            n = noise() if cfg.noise == "ou" else cfg.noise_sigma * rng.normal()
+            a = np.clip(a + n, -1, 1)
+        obs1, r, terminated, truncated, _ = env.step((MAX_TORQUE * a).astype(np.float32))
+        buffer.add(obs, a, r, obs1)  # Pendulum-v1 never terminates: every target bootstraps
+        ep_return += r
+        obs = obs1
+        if terminated or truncated:
+            history["episode_steps"].append(step)
+            history["episode_returns"].append(float(ep_return))
+            obs, _ = env.reset()
+            noise.reset()
+            ep_return = 0.0
+        if step > cfg.learning_starts and buffer.size >= cfg.batch_size:
+            x, u, rr, x1 = buffer.sample(cfg.batch_size, rng)
+            # critic: e_t = r_t + gamma Q'(x_{t+1}, mu'(x_{t+1})) - Q(x_t, u_t)   (eq. error_loss)
+            with torch.no_grad():
+                target = rr + cfg.gamma * critic_t(x1, actor_t(x1))
+            critic_loss = ((target - critic(x, u)) ** 2).mean()
+            opt_c.zero_grad()
+            critic_loss.backward()
+            opt_c.step()
+            # actor: ascend Q(x, mu(x)), the deterministic policy gradient   (eqs. DDPG_grad, policy)
+            actor_loss = -critic(x, actor(x)).mean()
+            opt_a.zero_grad()
+            actor_loss.backward()
+            opt_a.step()
+            # targets: theta' <- tau theta + (1 - tau) theta'   (eq. target_nn)
+            _soft_update(critic_t, critic, cfg.tau)
+            _soft_update(actor_t, actor, cfg.tau)
+            losses.append(critic_loss.item())
+        if step % cfg.eval_every == 0 or step == cfg.total_steps:
+            history["eval_steps"].append(step)
+            history["eval_returns"].append(_greedy_return(actor, eval_starts))
+            history["critic_loss"].append(float(np.mean(losses)) if losses else float("nan"))
+            losses = []
+    history["critic_loss"] = [x if np.isfinite(x) else None for x in history["critic_loss"]]
+    return DDPGPolicy(actor, cfg, history, time.perf_counter() - start, seed)

@@ -1,0 +1,46 @@
+"""Small neural networks: the one MLP builder, and torch's thread setting.
+
+On a 2-core machine torch's intra-op threads cost far more than they give for these
+small networks (measured: 85 ms against 6 ms per DDPG step), and one thread makes
+training deterministic; :func:`use_one_thread` is called by every trainer and by
+:func:`dkrc_lib.registry.load`.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+__all__ = ["mlp", "use_one_thread"]
+
+
+def mlp(sizes, activation: type[nn.Module] = nn.Tanh, out_activation: nn.Module | None = None) -> nn.Sequential:
+    """Linear layers of the given sizes with ``activation`` between them (none after the last,
+    unless ``out_activation`` is given).
+
+    Examples
+    --------
+    >>> mlp([3, 8, 1], nn.ReLU)
+    Sequential(
+      (0): Linear(in_features=3, out_features=8, bias=True)
+      (1): ReLU()
+      (2): Linear(in_features=8, out_features=1, bias=True)
+    )
+    """
+    sizes = list(sizes)
+    if len(sizes) < 2 or any(isinstance(s, bool) or not isinstance(s, int) or s < 1 for s in sizes):
+        raise ValueError(f"sizes must be at least two positive integers, got {sizes!r}")
+    layers: list[nn.Module] = []
+    for i in range(len(sizes) - 1):
+        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
+        if i < len(sizes) - 2:
+            layers.append(activation())
+    if out_activation is not None:
+        layers.append(out_activation)
+    return nn.Sequential(*layers)
+
+
+def use_one_thread() -> None:
+    """Run torch on one intra-op thread (fast and deterministic for these networks)."""
+    if torch.get_num_threads() != 1:
+        torch.set_num_threads(1)

@@ -1,0 +1,88 @@
+"""Transitions of the pendulum: the data DKRC learns from, and how it is collected."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config import check_choice, check_int, check_seed
+from ..envs import MAX_SPEED, MAX_TORQUE, make_pendulum, set_state, state_to_obs
+
+__all__ = ["STARTS", "Transitions", "collect_transitions"]
+
+STARTS = ("uniform", "reset")
+"""How data-collection episodes start (see :func:`collect_transitions`)."""
+_COLLECT_SALT = 0xDA7A
+"""Stream of the data collection's random starts and torques."""
+_SPLIT_SALT = 0x5B117
+"""Stream of the train/validation split, distinct from the collection's."""
+
+
+@dataclass
+class Transitions:
+    """Episodes of the pendulum: observations ``obs[e, t]`` (E, T+1, 3) and torques ``u[e, t]`` (E, T, 1)."""
+
+    obs: np.ndarray
+    u: np.ndarray
+
+    def __post_init__(self):
+        self.obs = np.asarray(self.obs, dtype=float)
+        self.u = np.asarray(self.u, dtype=float)
+        if self.obs.ndim != 3 or self.obs.shape[2] != 3 or self.u.ndim != 3 \
+                or self.u.shape != (self.obs.shape[0], self.obs.shape[1] - 1, 1):
+            raise ValueError(f"obs must be (E, T+1, 3) and u (E, T, 1), got {self.obs.shape} and {self.u.shape}")
+
+    @property
+    def n(self) -> int:
+        """Number of transitions (episodes x steps)."""
+        return self.u.shape[0] * self.u.shape[1]
+
+    def pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """All transitions as flat arrays ``(x_t, u_t, x_{t+1})``."""
+        x0 = self.obs[:, :-1].reshape(-1, 3)
+        x1 = self.obs[:, 1:].reshape(-1, 3)
+        return x0, self.u.reshape(-1, 1), x1
+
+    def split(self, val_fraction: float, seed: int) -> tuple["Transitions", "Transitions"]:
+        """Split by whole episodes (no leakage between training and validation)."""
+        n_ep = self.u.shape[0]
+        n_val = max(1, int(round(val_fraction * n_ep)))
+        order = np.random.default_rng([seed, _SPLIT_SALT]).permutation(n_ep)
+        val, train = order[:n_val], order[n_val:]
+        return Transitions(self.obs[train], self.u[train]), Transitions(self.obs[val], self.u[val])
+
+
+def collect_transitions(n: int, episode_steps: int, seed: int, starts: str = "uniform") -> Transitions:
+    """Collect ``n`` transitions of Pendulum-v1 under exploratory torques.
+
+    Every torque is drawn independently from U[-2, 2]. Episodes of
+    ``episode_steps`` steps start either uniformly over the whole state space,
+    theta ~ U[-pi, pi), thetadot ~ U[-8, 8] (``starts="uniform"``, set exactly with
+    :func:`~dkrc_lib.envs.set_state`), or from the environment's own random start,
+    theta ~ U[-pi, pi], thetadot ~ U[-1, 1] (``starts="reset"``). The paper does
+    not say how its data were excited; the authors' code used zero torque, which
+    carries no information about B.
+    """
+    n, episode_steps = check_int("n", n), check_int("episode_steps", episode_steps)
+    seed = check_seed(seed)
+    if n % episode_steps:
+        raise ValueError(f"n ({n}) must be a multiple of episode_steps ({episode_steps})")
+    check_choice("starts", starts, STARTS)
+    n_ep = n // episode_steps
+    env = make_pendulum()
+    rng = np.random.default_rng([seed, _COLLECT_SALT])
+    obs = np.empty((n_ep, episode_steps + 1, 3))
+    u = rng.uniform(-MAX_TORQUE, MAX_TORQUE, size=(n_ep, episode_steps, 1))
+    for e in range(n_ep):
+        env.reset(seed=int(rng.integers(2**31 - 1)))
+        if starts == "uniform":
+            set_state(env, rng.uniform(-np.pi, np.pi), rng.uniform(-MAX_SPEED, MAX_SPEED))
+        th, thd = env.unwrapped.state
+        obs[e, 0] = state_to_obs(th, thd)
+        for t in range(episode_steps):
+            env.step(u[e, t].astype(np.float32))
+            th, thd = env.unwrapped.state
+            obs[e, t + 1] = state_to_obs(th, thd)
+    u = u.astype(np.float32).astype(np.float64)  # the torques as the environment applied them
+    return Transitions(obs, u)

@@ -1,0 +1,387 @@
+"""Every controller of the companion, by name: ``load(name, profile, seed)``.
+
+A controller is a policy of :mod:`dkrc_lib.control.policies`: ``reset()`` at a
+game's start, ``act(obs) -> np.ndarray`` of shape (1,), and the attributes
+``name``, ``train_samples`` and ``train_seconds``. Learned controllers are loaded
+from their artifacts in ``data/artifacts/<profile>/`` (safetensors + JSON, keyed by
+their full configuration and seed), and trained and saved first when there is none.
+
+===========================  ============================================================
+name                         what it is
+===========================  ============================================================
+``dkrc-faithful-mpc``        the paper's DKRC: lifted linear model, MPC on C^T Q C
+``dkrc-faithful-lqr``        LQR on the faithful lifted model
+``dkrc-state-kept-mpc``      DKRC variant: state kept in the lift, 10-step loss; MPC on it
+``dkrc-state-kept-lqr``      LQR on that state-kept lifted model
+``dkrc-mpc``                 DKRC-local, the best DKRC variant: local models refitted along
+                             the plan (LTV MPC), with the environment's angle cost
+``el-mpc``                   MPC on the Euler-Lagrange ZOH model as printed (eq. zoh_mat)
+``el-lqr``                   LQR on the ZOH of the Euler-Lagrange linearisation in (th, thdot)
+``optimal``                  the true-model optimum, dynamic programming on a grid
+``ddpg``                     DDPG with the paper's hyperparameters (table my-label)
+``sb3-ddpg``                 stable-baselines3 DDPG with the rl-zoo hyperparameters
+===========================  ============================================================
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Callable
+
+from . import artifacts
+from .book import paper
+from .book.paths import artifacts_dir
+from .book.profiles import Profile, get_profile
+from .config import check_choice, check_int, check_seed
+from .control.local import LocalModel
+from .control.lqr import dlqr
+from .control.optimal import solve_dp
+from .control.policies import AngleLQR, DPController, LiftedLQR, LiftedMPC, LocalMPC, StateMPC
+from .learn.transitions import Transitions, collect_transitions
+from .models import theta_zoh
+from .models.costs import STATE_Q, TORQUE_R
+
+__all__ = [
+    "SETTINGS",
+    "check_settings",
+    "DKRC_VARIANTS",
+    "CONTROLLERS",
+    "Spec",
+    "names",
+    "load",
+    "available",
+    "artifact_stem",
+    "controller_artifacts",
+    "dkrc_config",
+    "load_dkrc_model",
+    "ddpg_config",
+    "sb3_config",
+    "load_ddpg",
+    "local_dkrc_data",
+    "dkrc_local_mpc",
+    "train_missing",
+]
+
+DKRC_VARIANTS = {
+    "faithful": {},
+    "state-kept": {"keep_state": True, "pred_steps": 10, "pred_weight": 1.0},
+}
+"""Model variants: the paper's method, and the state kept in the lift with a 10-step prediction loss."""
+DDPG_VARIANTS = ("paper", "sb3")
+"""DDPG policies: the paper's settings (this library's DDPG) and stable-baselines3 with rl-zoo's."""
+
+
+SETTINGS = {
+    "lift_dim": "DKRC lift dimension N (the paper: 8)",
+    "transitions": "DKRC training transitions K, a multiple of the 20-step episodes (the paper: 2000)",
+    "horizon": "MPC planning horizon in steps (the book: 30)",
+    "steps": "DDPG environment steps (the paper: 5e4)",
+}
+"""The settings a controller can be made with, instead of its profile's defaults."""
+
+
+def _tag(settings: dict) -> str:
+    return "".join(f"-{k}{settings[k]}" for k in sorted(settings))
+
+
+def artifact_stem(kind: str, variant: str, profile: str | Profile, seed: int, settings: dict | None = None) -> Path:
+    """Where the artifact of a learned model lives: ``data/artifacts/<profile>/<kind>-<variant>[-<settings>]-seed<seed>``.
+
+    ``settings`` are those that change the trained model (see :func:`_trained_settings`).
+    """
+    check_choice("artifact kind", kind, ("dkrc", "ddpg"))
+    check_choice(f"{kind} variant", variant, DKRC_VARIANTS if kind == "dkrc" else DDPG_VARIANTS)
+    return artifacts_dir(get_profile(profile).name) / f"{kind}-{variant}{_tag(settings or {})}-seed{check_seed(seed)}"
+
+
+def _trained_settings(kind: str, variant: str, profile: str | Profile, settings: dict | None) -> dict:
+    """The settings that change a learned model from its profile's default (they name its artifact).
+
+    A setting equal to the default shares the default's artifact; the MPC horizon never enters.
+    """
+    if kind == "dkrc":
+        default = dkrc_config(variant, profile)
+        defaults = {"lift_dim": default.lift_dim, "transitions": default.n_transitions}
+    else:
+        defaults = {"steps": (ddpg_config if variant == "paper" else sb3_config)(profile).total_steps}
+    return {k: v for k, v in (settings or {}).items() if k in defaults and v != defaults[k]}
+
+
+def _load_or_train(stem: Path, load: Callable, train: Callable):
+    """``load(stem)`` if the artifact exists, else ``train()`` saved to ``stem``.
+
+    A corrupt or mismatched artifact is refused, with the hint to delete it to retrain.
+    """
+    if stem.with_suffix(".json").exists():
+        try:
+            return load(stem)
+        except artifacts.ArtifactError as err:
+            raise artifacts.ArtifactError(f"{err}\n(delete {stem}.* to retrain it)") from None
+    model = train()
+    model.save(stem)
+    return model
+
+
+def dkrc_config(variant: str, profile: str | Profile, lift_dim: int | None = None, transitions: int | None = None):
+    """The DKRC configuration of a model variant at a profile's scale (``lift_dim``, ``transitions``: settings)."""
+    from .learn.dkrc import DKRCConfig
+
+    scale = get_profile(profile)
+    extra = dict(DKRC_VARIANTS[check_choice("DKRC variant", variant, DKRC_VARIANTS)])
+    if lift_dim is not None:
+        extra["lift_dim"] = check_int("lift_dim", lift_dim)
+    cfg = DKRCConfig(n_transitions=scale.dkrc_transitions if transitions is None else check_int("transitions", transitions),
+                     epochs=scale.dkrc_epochs, **extra)
+    if cfg.n_transitions % cfg.episode_steps:
+        raise ValueError(f"transitions must be a multiple of the {cfg.episode_steps}-step episodes, "
+                         f"got {cfg.n_transitions}")
+    return cfg
+
+
+def load_dkrc_model(variant: str, profile: str | Profile = "paper", seed: int = 0, progress: bool = False,
+                    settings: dict | None = None):
+    """The trained DKRC model of a variant (trained and saved first if there is none).
+
+    Raises
+    ------
+    ArtifactError
+        If an artifact exists but is corrupt or was trained with another configuration.
+    """
+    from .learn.dkrc import DKRCModel, train_dkrc
+
+    trained = _trained_settings("dkrc", variant, profile, settings)
+    cfg = dkrc_config(variant, profile, **trained)
+    stem = artifact_stem("dkrc", variant, profile, seed, trained)
+    return _load_or_train(stem, lambda st: DKRCModel.load(st, cfg=cfg, seed=seed),
+                          lambda: train_dkrc(cfg, seed=seed, progress=progress))
+
+
+def ddpg_config(profile: str | Profile, steps: int | None = None):
+    """The paper's DDPG settings at a profile's scale (``learning_starts`` at most half the steps)."""
+    from .learn.ddpg import DDPGConfig
+
+    steps = get_profile(profile).ddpg_steps if steps is None else check_int("steps", steps)
+    return DDPGConfig(total_steps=steps, learning_starts=min(1_000, steps // 2), eval_every=max(steps // 10, 1))
+
+
+def sb3_config(profile: str | Profile, steps: int | None = None):
+    """rl-zoo's SB3 DDPG settings at a profile's scale (``learning_starts`` at most half the steps)."""
+    from .learn.sb3 import SB3Config
+
+    steps = get_profile(profile).sb3_steps if steps is None else check_int("steps", steps)
+    return SB3Config(total_steps=steps, learning_starts=min(10_000, max(steps // 2, 1)),
+                     eval_every=max(steps // 10, 1))
+
+
+def load_ddpg(variant: str, profile: str | Profile = "paper", seed: int = 0, progress: bool = False,
+              settings: dict | None = None):
+    """A trained DDPG policy, ``"paper"`` or ``"sb3"`` (trained and saved first if there is none)."""
+    from .learn.ddpg import DDPGPolicy, train_ddpg
+    from .learn.sb3 import train_sb3_ddpg
+
+    check_choice("DDPG variant", variant, DDPG_VARIANTS)
+    trained = _trained_settings("ddpg", variant, profile, settings)
+    cfg = (ddpg_config if variant == "paper" else sb3_config)(profile, **trained)
+    stem = artifact_stem("ddpg", variant, profile, seed, trained)
+    trainer = train_ddpg if variant == "paper" else train_sb3_ddpg
+    return _load_or_train(stem, lambda st: DDPGPolicy.load(st, cfg=cfg, seed=seed),
+                          lambda: trainer(cfg, seed=seed, progress=progress))
+
+
+def _train_one(args):
+    kind, variant, profile, seed = args
+    (load_dkrc_model if kind == "dkrc" else load_ddpg)(variant, profile, seed)
+    return seed
+
+
+def train_missing(kind: str, variant: str, profile: str | Profile, seeds, workers: int = 2) -> None:
+    """Train (in ``workers`` processes) the artifacts of these seeds that do not exist yet.
+
+    Each seed's training is independent and deterministic, so running them side by
+    side gives the same artifacts as running them one after the other.
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    name = get_profile(profile).name
+    workers = check_int("workers", workers)
+    seeds = [check_seed(s) for s in seeds]
+    todo = [s for s in seeds if not artifact_stem(kind, variant, name, s).with_suffix(".json").exists()]
+    if workers <= 1 or len(todo) <= 1:
+        for s in todo:
+            _train_one((kind, variant, name, s))
+        return
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+        list(pool.map(_train_one, [(kind, variant, name, s) for s in todo]))
+
+
+def local_dkrc_data(profile: str | Profile, seed: int, transitions: int | None = None) -> Transitions:
+    """The transitions of the DKRC models of this profile and seed (all of them, K = n_transitions)."""
+    cfg = dkrc_config("state-kept", profile, transitions=transitions)
+    return collect_transitions(cfg.n_transitions, cfg.episode_steps, seed, cfg.starts)
+
+
+def dkrc_local_mpc(data: Transitions, horizon: int | None = None, **local_options) -> LocalMPC:
+    """DKRC-local on these transitions: local models (:class:`LocalModel`) refitted along the plan,
+    the environment's angle cost. ``local_options`` go to :class:`LocalModel` (``k`` is capped
+    at the number of transitions)."""
+    start = time.perf_counter()
+    local_options.setdefault("k", min(128, data.n))
+    local = LocalModel(data, **local_options)
+    kwargs = {} if horizon is None else {"horizon": horizon}
+    return LocalMPC(local, cost="angle", train_samples=data.n, train_seconds=time.perf_counter() - start, **kwargs)
+
+
+def _build_dkrc_local(scale: Profile, seed: int, settings: dict) -> LocalMPC:
+    start = time.perf_counter()
+    data = local_dkrc_data(scale, seed, settings.get("transitions"))
+    controller = dkrc_local_mpc(data, settings.get("horizon"))
+    controller.train_seconds = time.perf_counter() - start  # collecting the data included
+    return controller
+
+
+def _build_el_lqr(scale: Profile, seed: int, settings: dict) -> AngleLQR:
+    K, _, _ = dlqr(*theta_zoh(), STATE_Q, TORQUE_R)
+    return AngleLQR(K)
+
+
+def _horizon(settings: dict) -> dict:
+    return {"horizon": settings["horizon"]} if "horizon" in settings else {}
+
+
+@lru_cache(maxsize=4)
+def _value_grid(shape: tuple[int, int], n_actions: int, steps: int):
+    return solve_dp(*shape, n_actions=n_actions, steps=steps)
+
+
+def _build_optimal(scale: Profile, seed: int, settings: dict) -> DPController:
+    grid = _value_grid(tuple(scale.dp_grid), scale.dp_actions, scale.episode_steps)
+    return DPController(grid, n_actions=scale.dp_policy_actions)
+
+
+@dataclass(frozen=True)
+class Spec:
+    """How to make one named controller, and which artifacts it is loaded from."""
+
+    description: str
+    build: Callable[[Profile, int, dict], object]
+    learned: bool
+    artifact: tuple[str, str] | None = None
+    """``(kind, variant)`` of the artifact it is loaded from (None: it has none)."""
+    settings: tuple[str, ...] = ()
+    """The :data:`SETTINGS` it can be made with."""
+
+
+_DKRC_LIFTED = ("lift_dim", "transitions")
+CONTROLLERS: dict[str, Spec] = {
+    "dkrc-faithful-mpc": Spec("DKRC as the paper states it, MPC on the lifted model",
+                              lambda P, s, o: LiftedMPC(load_dkrc_model("faithful", P, s, settings=o), **_horizon(o)),
+                              True, ("dkrc", "faithful"), (*_DKRC_LIFTED, "horizon")),
+    "dkrc-faithful-lqr": Spec("DKRC as the paper states it, LQR on the lifted model",
+                              lambda P, s, o: LiftedLQR(load_dkrc_model("faithful", P, s, settings=o)),
+                              True, ("dkrc", "faithful"), _DKRC_LIFTED),
+    "dkrc-state-kept-mpc": Spec("DKRC, state kept in the lift, 10-step loss; MPC on that lifted model",
+                                lambda P, s, o: LiftedMPC(load_dkrc_model("state-kept", P, s, settings=o),
+                                                          **_horizon(o)),
+                                True, ("dkrc", "state-kept"), (*_DKRC_LIFTED, "horizon")),
+    "dkrc-state-kept-lqr": Spec("DKRC, state kept in the lift, 10-step loss; LQR on that lifted model",
+                                lambda P, s, o: LiftedLQR(load_dkrc_model("state-kept", P, s, settings=o)),
+                                True, ("dkrc", "state-kept"), _DKRC_LIFTED),
+    "dkrc-mpc": Spec("DKRC-local: local least-squares models refitted along the plan, angle cost (best variant)",
+                     _build_dkrc_local, True, None, ("transitions", "horizon")),
+    "el-mpc": Spec("MPC on the Euler-Lagrange ZOH model as the paper prints it (eq. zoh_mat)",
+                   lambda P, s, o: StateMPC(paper.matrix("A_d"), paper.matrix("B_d"), **_horizon(o)), False,
+                   None, ("horizon",)),
+    "el-lqr": Spec("LQR on the ZOH of the Euler-Lagrange linearisation in (th, thdot)", _build_el_lqr, False),
+    "optimal": Spec("true-model optimum: dynamic programming on a (th, thdot) grid", _build_optimal, False),
+    "ddpg": Spec("DDPG with the paper's hyperparameters (table my-label)",
+                 lambda P, s, o: load_ddpg("paper", P, s, settings=o), True, ("ddpg", "paper"), ("steps",)),
+    "sb3-ddpg": Spec("stable-baselines3 DDPG with the rl-zoo hyperparameters",
+                     lambda P, s, o: load_ddpg("sb3", P, s, settings=o), True, ("ddpg", "sb3"), ("steps",)),
+}
+
+
+def names() -> list[str]:
+    """The controllers' names."""
+    return list(CONTROLLERS)
+
+
+def _spec(name: str) -> Spec:
+    return CONTROLLERS[check_choice("controller", name, CONTROLLERS)]
+
+
+def check_settings(name: str, settings: dict | None, profile: str | Profile = "paper") -> dict:
+    """``settings`` checked for controller ``name`` before any work.
+
+    Raises
+    ------
+    ValueError
+        For an unknown controller, a setting the controller does not take (naming
+        those it takes), or a bad value (e.g. transitions that are no multiple of 20).
+    """
+    spec = _spec(name)
+    settings = dict(settings or {})
+    for key, value in settings.items():
+        if key not in SETTINGS:
+            raise ValueError(f"unknown setting {key!r}; the settings are {', '.join(SETTINGS)}")
+        if key not in spec.settings:
+            takes = ", ".join(spec.settings) or "none"
+            raise ValueError(f"controller {name} takes no setting {key!r}; it takes: {takes}")
+        settings[key] = check_int(key, value)
+    if spec.artifact is not None and spec.artifact[0] == "dkrc" or name == "dkrc-mpc":
+        dkrc_config("faithful", profile, settings.get("lift_dim"), settings.get("transitions"))
+    if "steps" in settings:
+        (ddpg_config if name == "ddpg" else sb3_config)(profile, settings["steps"])
+    return settings
+
+
+def controller_artifacts(name: str, profile: str | Profile, seed: int, settings: dict | None = None) -> list[Path]:
+    """The files a controller is loaded from (empty for one without artifacts)."""
+    spec = _spec(name)
+    if spec.artifact is None:
+        return []
+    kind, variant = spec.artifact
+    trained = _trained_settings(kind, variant, profile, check_settings(name, settings, profile))
+    stem = artifact_stem(kind, variant, profile, seed, trained)
+    return [stem.with_suffix(".json"), stem.with_suffix(".safetensors")]
+
+
+def load(name: str, profile: str | Profile = "paper", seed: int = 0, settings: dict | None = None):
+    """The controller called ``name``, for a profile, a training seed and optional :data:`SETTINGS`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown name, profile, setting or a bad seed (before any training).
+    ArtifactError
+        For a corrupt or mismatched artifact.
+    """
+    from .learn.nets import use_one_thread
+
+    spec = _spec(name)
+    scale = get_profile(profile)
+    seed = check_seed(seed)
+    settings = check_settings(name, settings, scale)
+    use_one_thread()
+    controller = spec.build(scale, seed, settings)
+    controller.name = name
+    return controller
+
+
+def available(candidates: list[str], profile: str | Profile, seed: int = 0) -> tuple[list[str], dict[str, str]]:
+    """The controllers of ``candidates`` that can be built (``load`` succeeds), and why the others cannot.
+
+    A learned model may have no controller of some kind (e.g. no stabilising LQR for
+    its lifted model); such a controller is left out with the reason.
+    """
+    usable, reasons = [], {}
+    for name in candidates:
+        try:
+            load(name, profile, seed)
+            usable.append(name)
+        except ValueError as err:
+            reasons[name] = str(err)
+    return usable, reasons

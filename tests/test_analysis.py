@@ -1,0 +1,121 @@
+"""Measurements on games and models (dkrc_lib.evaluate.analysis)."""
+
+import numpy as np
+import pytest
+
+from dkrc_lib import envs
+from dkrc_lib.evaluate import analysis
+from dkrc_lib.evaluate.rollouts import Trajectory
+from dkrc_lib.learn.transitions import collect_transitions
+
+
+def _trajectory(theta, thetadot, plans=None):
+    n = len(theta)
+    theta, thetadot = np.asarray(theta, float), np.asarray(thetadot, float)
+    return Trajectory(theta, thetadot, np.zeros(n), np.zeros(n), envs.state_to_obs(theta, thetadot), plans=plans)
+
+
+def test_plan_gaps_by_hand():
+    tr = _trajectory([0.1, 0.2, 0.3, 0.4], [1.0, 2.0, 3.0, 4.0])
+    obs = envs.state_to_obs(tr.theta, tr.thetadot)
+    up = np.array([0.0, 0.0, 1.0])
+    tr.plans = [
+        np.array([obs[0], obs[1] + 0.3 * up, obs[2] + 0.5 * up]),  # gaps 0.3 (k=1) and 0.5 (k=2)
+        None,  # no plan at step 1
+        np.array([obs[2], obs[3] + 0.1 * up, obs[3]]),  # gap 0.1 at k=1; step 4 was never played
+        np.array([obs[3], obs[0], obs[0]]),  # nothing after the last step
+    ]
+    np.testing.assert_allclose(analysis.plan_gaps(tr), [0.2, 0.5])
+
+
+def test_plan_gaps_refuses_games_without_plans():
+    tr = _trajectory([0.1, 0.2], [0.0, 0.0])
+    with pytest.raises(ValueError, match="not recorded with record_plans=True"):
+        analysis.plan_gaps(tr)
+    tr.plans = [None, None]
+    with pytest.raises(ValueError, match="the controller made no plan in this game"):
+        analysis.plan_gaps(tr)
+
+
+def test_basin():
+    angles = [0.0, 10.0, 20.0, 30.0]
+    assert analysis.basin(angles, [True, True, False, True]) == 10.0  # the first failure ends it
+    assert analysis.basin(angles, [True, True, True, True]) == 30.0
+    assert np.isnan(analysis.basin(angles, [False, True, True, True]))
+    with pytest.raises(ValueError, match="angles must be strictly increasing"):
+        analysis.basin([0.0, 20.0, 10.0], [True, True, True])
+    with pytest.raises(ValueError, match="the same, non-zero length"):
+        analysis.basin([0.0, 10.0], [True])
+    with pytest.raises(ValueError, match="the same, non-zero length"):
+        analysis.basin([], [])
+
+
+def test_cells_visited():
+    # n = 2: four quadrants of [-pi, pi) x [-8, 8]
+    assert analysis.cells_visited([-3.0, 3.0, -3.0, 3.0], [-7.0, 7.0, 7.0, -7.0], n=2) == 4
+    assert analysis.cells_visited([0.1, 0.2, 0.1 + 2 * np.pi], [1.0, 1.5, 1.0], n=2) == 1  # wrapped angles
+    assert analysis.cells_visited([3.0, 3.1], [8.0, 7.9], n=2) == 1  # thetadot = 8 is in the last cell
+    assert analysis.cells_visited(np.linspace(-np.pi, np.pi - 1e-9, 64), np.zeros(64), n=64) == 64
+    with pytest.raises(ValueError, match="n must be an integer >= 1"):
+        analysis.cells_visited([0.0], [0.0], n=0)
+
+
+def _exact_step(x, u):
+    th, thd = envs.obs_to_state(x)
+    return envs.state_to_obs(*envs.pendulum_step(th, thd, np.float32(u)))  # the env computes u's term in float32
+
+
+def test_prediction_errors_of_the_exact_model_are_zero():
+    data = collect_transitions(200, 20, seed=0)
+    errs = analysis.prediction_errors(_exact_step, data, [1, 5, 20], n_starts=10)
+    assert list(errs) == [1, 5, 20] and max(errs.values()) < 1e-12
+
+
+def test_prediction_errors_of_a_biased_model():
+    data = collect_transitions(200, 20, seed=0)
+    bias = np.array([0.0, 0.0, 0.1])
+    errs = analysis.prediction_errors(lambda x, u: _exact_step(x, u) + bias, data, [1], n_starts=10)
+    assert errs[1] == pytest.approx(0.1, abs=1e-9)  # one step of the bias, from every start
+    again = analysis.prediction_errors(lambda x, u: x, data, [3], n_starts=10, seed=4)
+    assert again == analysis.prediction_errors(lambda x, u: x, data, [3], n_starts=10, seed=4)
+    with pytest.raises(ValueError, match="horizon 21 exceeds the episode length 20"):
+        analysis.prediction_errors(_exact_step, data, [21])
+    with pytest.raises(ValueError, match="horizons must name at least one horizon"):
+        analysis.prediction_errors(_exact_step, data, [])
+
+
+def test_input_authority_by_hand():
+    z = np.array([[1.0, 0.0], [-1.0, 0.0]])  # spread 1 around the mean 0
+    assert analysis.input_authority(np.array([[3.0], [4.0]]), z) == pytest.approx(5 * 2.0)
+    assert analysis.input_authority(np.array([[3.0], [4.0]]), 2 * z, umax=1.0) == pytest.approx(2.5)
+    with pytest.raises(ValueError, match="B has 3 rows but z has 2 columns"):
+        analysis.input_authority(np.ones((3, 1)), z)
+    with pytest.raises(ValueError, match="z has no spread"):
+        analysis.input_authority(np.ones((2, 1)), np.ones((4, 2)))
+
+
+def test_play_starts_table_and_count():
+    def zero(obs):
+        return np.zeros(1, dtype=np.float32)
+
+    starts = {"upright": (0.0, 0.0), "hanging": (np.pi, 0.0)}
+    games = analysis.play_starts(zero, starts, steps=40)
+    assert list(games) == ["upright", "hanging"] and len(games["upright"].theta) == 40
+    assert games["upright"].success and not games["hanging"].success  # zero torque stays where it is
+    assert analysis.count_solved(games) == 1 and analysis.count_solved(list(games.values())) == 1
+    table = analysis.starts_table({"zero": games})
+    assert table.loc["upright", ("zero", "success")] and not table.loc["hanging", ("zero", "success")]
+    assert table.loc["hanging", ("zero", "return")] == pytest.approx(games["hanging"].ret)
+
+
+def test_step_times_measures_an_mpc_game_and_refuses_a_controller_without_mpc():
+    from dkrc_lib import registry
+
+    controller = registry.load("el-mpc", "quick", 0)
+    times = analysis.step_times(controller, 0.1, 0.0, steps=5)
+    assert set(times) == {"median ms/step", "p95 ms/step", "solver ms (median)", "outside the solver ms (median)",
+                          "game wall time (s)"}
+    assert len(controller.mpc.solver_seconds) == 5  # one solve per step of the game, after a reset
+    assert times["p95 ms/step"] >= times["median ms/step"] > 0
+    with pytest.raises(TypeError, match="has no MPC"):
+        analysis.step_times(registry.load("el-lqr", "quick", 0), 0.1, 0.0, steps=5)

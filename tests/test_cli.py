@@ -1,0 +1,132 @@
+"""The command line (python -m dkrc_lib): bad input refused with exit code 2 before any work.
+
+Most tests call :func:`dkrc_lib.cli.main` in this process (argparse's refusals exit with
+code 2); one runs ``python -m dkrc_lib`` for real.
+"""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from dkrc_lib import cli
+from dkrc_lib.book import pipeline
+
+
+def _main(capsys, *args):
+    """Exit code, stdout and stderr of ``python -m dkrc_lib ARGS``, run in this process."""
+    try:
+        code = cli.main(list(args))
+    except SystemExit as exc:  # argparse
+        code = exc.code
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+@pytest.fixture
+def no_kernel(monkeypatch):
+    """Fail the test if a chapter would be executed."""
+    monkeypatch.setattr(pipeline, "run_chapter", lambda *a, **k: pytest.fail("a chapter started"))
+
+
+def test_python_m_dkrc_lib_refuses_an_unknown_parameter(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "dkrc_lib", "run", "report", "--profile", "quick", "--book-dir",
+                          str(tmp_path), "-p", "bogus=1"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2, res.stderr
+    assert "error: chapter 99_report declares no parameter 'bogus'; its parameters are profile, seed" in res.stderr
+    assert "Traceback" not in res.stderr and not (tmp_path / "chapters").exists()
+
+
+def test_param_parser():
+    assert cli._param("n_checks=100") == ("n_checks", 100)
+    assert cli._param("horizons=[1, 2]") == ("horizons", [1, 2])
+    assert cli._param("name=abc") == ("name", "abc")
+    assert cli._param("x=") == ("x", "")
+    for bad in ("not a param", "=3", "1x=3"):
+        with pytest.raises(Exception, match="expected NAME=VALUE"):
+            cli._param(bad)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--profile", "fast"], "invalid choice: 'fast'"),
+    (["euler_lagrange", "nope"], "error: unknown chapter 'nope'; choose from 01_euler_lagrange"),
+    (["--seed", "-3"], "expected a non-negative integer, got '-3'"),
+    (["-p", "seed=3"], "error: set seed with --seed, not -p"),
+    (["-p", "profile=quick"], "error: set profile with --profile, not -p"),
+    (["-p", "not a param"], "expected NAME=VALUE"),
+    (["euler_lagrange", "-p", "bogus=1"], "error: chapter 01_euler_lagrange declares no parameter 'bogus'; its "
+                                          "parameters are profile, seed, n_checks"),
+    (["euler_lagrange", "-p", "n_checks=abc"], "error: parameter n_checks must be an integer in [1, inf), got 'abc'"),
+    (["euler_lagrange", "-p", "n_checks=0"], "error: parameter n_checks must be an integer in [1, inf), got 0"),
+    (["-p", "horizons=[1, 0]"], "error: parameter horizons must be a list of integers in [1, inf), got [1, 0]"),
+])
+def test_run_refuses_bad_input_before_any_kernel_starts(capsys, tmp_path, no_kernel, args, message):
+    code, _, err = _main(capsys, "run", "--book-dir", str(tmp_path), *args)
+    assert code == 2 and message in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "chapters").exists() and not (tmp_path / "_failed").exists()
+
+
+def test_build_refuses_a_book_with_missing_chapters(capsys, tmp_path):
+    pipeline.prepare_book_dir(tmp_path)
+    code, _, err = _main(capsys, "build", "--book-dir", str(tmp_path))
+    assert code == 2 and "error: chapters not executed yet: 01_euler_lagrange" in err
+
+
+def test_a_failed_build_is_reported_with_exit_code_2(monkeypatch, capsys):
+    def fail(book_dir, strict=True):
+        raise pipeline.BuildFailed("the book did not build (1 warnings or errors):\nintro.md:3: WARNING: undefined")
+
+    monkeypatch.setattr(pipeline, "build_book", fail)
+    code, _, err = _main(capsys, "build")
+    assert code == 2 and err.startswith("error: the book did not build") and "WARNING: undefined" in err
+
+
+def test_a_failed_chapter_is_reported_with_exit_code_2(monkeypatch, capsys):
+    def fail(*args, **kwargs):
+        raise pipeline.ChapterFailed("chapter 01_euler_lagrange failed in cell 3")
+
+    monkeypatch.setattr(pipeline, "run_chapters", fail)
+    code, _, err = _main(capsys, "run", "--profile", "quick")
+    assert code == 2 and "error: chapter 01_euler_lagrange failed in cell 3" in err
+
+
+def test_run_passes_the_checked_options_on(monkeypatch, capsys, tmp_path):
+    calls = []
+    monkeypatch.setattr(pipeline, "run_chapters", lambda *a, **k: calls.append((a, k)) or {})
+    code, _, _ = _main(capsys, "run", "euler_lagrange", "--profile", "quick", "--seed", "2", "--book-dir",
+                       str(tmp_path), "-p", "n_checks=5")
+    assert code == 0
+    assert calls == [((["euler_lagrange"], "quick", str(tmp_path)), {"seed": 2, "extra": {"n_checks": 5}})]
+
+
+def test_chapters_lists_the_chapters(capsys):
+    code, out, _ = _main(capsys, "chapters")
+    assert code == 0 and out.split() == pipeline.chapters()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["nope", "--episodes", "2"], "error: unknown controller 'nope'"),
+    (["el-lqr", "--episodes", "0"], "expected a positive integer, got '0'"),
+    (["el-lqr", "--episodes", "-3"], "expected a positive integer, got '-3'"),
+    (["el-lqr", "--episodes", "two"], "expected a positive integer, got 'two'"),
+    (["el-lqr", "--train-seed", "-1"], "expected a non-negative integer, got '-1'"),
+    (["el-lqr", "--profile", "huge"], "invalid choice: 'huge'"),
+])
+def test_evaluate_refuses_bad_input(capsys, args, message):
+    code, _, err = _main(capsys, "evaluate", *args)
+    assert code == 2 and message in err
+    assert "Traceback" not in err
+
+
+def test_evaluate_prints_json(capsys):
+    code, out, err = _main(capsys, "evaluate", "el-lqr", "--episodes", "2", "--profile", "quick", "--json")
+    assert code == 0, err
+    out = json.loads(out)
+    assert out["controller"] == "el-lqr" and out["episodes"] == 2 and 0 <= out["success_rate"] <= 1
+    from dkrc_lib import registry
+    from dkrc_lib.evaluate import rollouts
+
+    res = rollouts.evaluate(registry.load("el-lqr", "quick"), 2)  # the same games as the CLI's
+    assert out["mean_return"] == pytest.approx(res["mean"]) and out["seed"] == rollouts.EVAL_SEED

@@ -1,0 +1,115 @@
+"""Every controller on the same games, and the evaluation cache (dkrc_lib.comparison)."""
+
+import hashlib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from dkrc_lib import comparison, registry
+from dkrc_lib.evaluate import metrics
+
+
+@pytest.fixture
+def evaluations(monkeypatch, data_dir):
+    """Count the evaluations actually played (the rest come from the cache)."""
+    played = []
+    real = comparison.evaluate
+
+    def counting(controller, episodes, seed, *args, **kwargs):
+        played.append((controller.name, episodes, seed))
+        return real(controller, episodes, seed, *args, **kwargs)
+
+    monkeypatch.setattr(comparison, "evaluate", counting)
+    return played
+
+
+def _cache_file(data_dir, name="el-lqr", episodes=2, starts=comparison.EVAL_SEED):
+    return data_dir / "results" / "quick" / "evaluations" / f"{name}-seed0-{episodes}games-starts{starts}.json"
+
+
+def test_a_second_evaluation_reuses_the_stored_result(evaluations, data_dir):
+    frame, raw = comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
+    assert evaluations == [("el-lqr", 2, comparison.EVAL_SEED)]
+    assert _cache_file(data_dir).exists()
+    frame2, raw2 = comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
+    assert len(evaluations) == 1  # nothing played again
+    np.testing.assert_array_equal(raw2[("el-lqr", 0)]["returns"], raw[("el-lqr", 0)]["returns"])
+    pd.testing.assert_frame_equal(frame2, frame)
+    # other games are another evaluation
+    comparison.evaluate_controllers(["el-lqr"], "quick", episodes=1)
+    comparison.evaluate_controllers(["el-lqr"], "quick", episodes=1, eval_seed=7)
+    assert [e[1:] for e in evaluations[1:]] == [(1, comparison.EVAL_SEED), (1, 7)]
+
+
+def test_changed_artifacts_force_a_new_evaluation(evaluations, data_dir, tmp_path, monkeypatch):
+    artifact = tmp_path / "model.safetensors"
+    artifact.write_bytes(b"weights v1")
+    monkeypatch.setattr(registry, "controller_artifacts", lambda name, profile, seed: [artifact])
+    comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
+    comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
+    assert len(evaluations) == 1
+    artifact.write_bytes(b"weights v2")
+    comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
+    assert len(evaluations) == 2
+    comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
+    assert len(evaluations) == 2  # and the new result is stored in turn
+
+
+def test_changed_code_forces_a_new_evaluation(evaluations, data_dir, monkeypatch):
+    comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
+    monkeypatch.setattr(comparison, "code_hash", lambda: "0123456789abcdef")
+    comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
+    assert len(evaluations) == 2
+
+
+def test_a_corrupt_cache_file_is_evaluated_again(evaluations, data_dir):
+    comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
+    _cache_file(data_dir).write_text("{not json")
+    frame, _ = comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
+    assert len(evaluations) == 2 and np.isfinite(frame["mean return"].iloc[0])
+
+
+def test_without_the_cache_nothing_is_stored_or_reused(evaluations, data_dir):
+    comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2, cache=False)
+    comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2, cache=False)
+    assert len(evaluations) == 2 and not _cache_file(data_dir).exists()
+
+
+def test_learned_controllers_are_evaluated_per_training_seed(evaluations, tiny_profile):
+    frame, raw = comparison.evaluate_controllers(["el-lqr", "dkrc-mpc"], "tiny", seeds=[0, 1], episodes=1)
+    assert list(zip(frame["controller"], frame["train seed"])) == [("el-lqr", 0), ("dkrc-mpc", 0), ("dkrc-mpc", 1)]
+    assert set(raw) == {("el-lqr", 0), ("dkrc-mpc", 0), ("dkrc-mpc", 1)}
+    assert frame.set_index("controller").loc["el-lqr", "train samples"] == 0
+    with pytest.raises(ValueError, match=r"unknown controllers: \['nope'\]"):
+        comparison.evaluate_controllers(["el-lqr", "nope"], "tiny", episodes=1)
+
+
+def test_cache_key_is_the_code_and_the_artifacts_bytes(data_dir):
+    assert comparison.cache_key("el-lqr", "quick", 0) == {"code": comparison.code_hash(),
+                                                         "artifacts": hashlib.sha256(b"").hexdigest()[:16]}
+    # the code hash covers every source file of the library, by path and content
+    root = Path(comparison.__file__).parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    comparison.code_hash.cache_clear()
+    assert comparison.code_hash() == h.hexdigest()[:16]
+
+
+def test_summarise_pools_the_games_of_every_seed():
+    frame = pd.DataFrame({"controller": ["a", "a", "b"], "train seed": [0, 1, 0], "mean return": [-10.0, -20.0, -5.0],
+                          "train samples": [100, 100, 0], "train seconds": [1.0, 3.0, 0.0],
+                          "median ms/step": [1.0, 2.0, 0.5]})
+    raw = {("a", 0): {"returns": np.array([-9.0, -11.0]), "successes": np.array([True, False])},
+           ("a", 1): {"returns": np.array([-20.0, -20.0]), "successes": np.array([False, False])},
+           ("b", 0): {"returns": np.array([-5.0, -5.0]), "successes": np.array([True, True])}}
+    out = comparison.summarise(frame, raw, optimum=-5.0)
+    mean, half = metrics.mean_ci([-9.0, -11.0, -20.0, -20.0])
+    assert out.loc["a", "mean return"] == mean == -15.0 and out.loc["a", "95% CI"] == pytest.approx(half)
+    assert out.loc["a", "success rate"] == 0.25 and out.loc["a", "seeds"] == 2
+    assert out.loc["a", "seed means (min to max)"] == "-20 to -10" and out.loc["b", "seed means (min to max)"] == ""
+    assert out.loc["a", "vs optimum"] == 3.0 and out.loc["b", "vs optimum"] == 1.0
+    assert out.loc["a", "train seconds"] == 2.0

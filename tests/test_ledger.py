@@ -1,0 +1,86 @@
+"""The claims ledger (dkrc_lib.book.ledger)."""
+
+import pandas as pd
+import pytest
+
+from dkrc_lib.book import ledger, paper
+from report_page import missing_ledger_rows, table_rows
+
+
+def test_ledger_refuses_unknown_claims_and_verdicts(data_dir):
+    led = ledger.Ledger("01_euler_lagrange", "quick")
+    with pytest.raises(KeyError, match="no claim 'not-a-claim'; known: el-eom"):
+        led.record("not-a-claim", "x", "reproduced")
+    with pytest.raises(ValueError, match="verdict must be one of"):
+        led.record("el-eom", "x", "sort of")
+    led.record("el-eom", "x", "reproduced")
+    with pytest.raises(ValueError, match="claim 'el-eom' already recorded by 01_euler_lagrange"):
+        led.record("el-eom", "y", "partly")
+    with pytest.raises(ValueError, match="unknown profile 'fast'"):
+        ledger.Ledger("01_euler_lagrange", "fast")
+    assert ledger.VERDICTS == ("reproduced", "partly", "not reproduced", "not yet tested")
+
+
+def test_ledger_round_trip_and_report(data_dir):
+    led = ledger.Ledger("01_euler_lagrange", "quick")
+    led.record("el-eom", "derived = paper", "reproduced")
+    led.record("pcc-printed", "r = 0.8916", "partly", note="rounding")
+    path = led.save()
+    assert path == data_dir / "results" / "quick" / "ledger" / "01_euler_lagrange.json"
+    assert list(led.frame()["claim_id"]) == ["el-eom", "pcc-printed"]
+    frame = ledger.report_frame("quick")
+    assert list(frame["id"]) == [c["id"] for c in paper.claims()]  # every claim once, in the registry's order
+    by_id = frame.set_index("id")
+    assert by_id.loc["el-eom", "verdict"] == "reproduced" and by_id.loc["el-eom", "evidence"] == "01_euler_lagrange"
+    assert by_id.loc["pcc-printed", "note"] == "rounding"
+    assert by_id.loc["robust-noise", "verdict"] == "not yet tested" and pd.isna(by_id.loc["robust-noise", "evidence"])
+    # another profile's build sees none of it, and a chapter filter leaves the rows out
+    assert set(ledger.report_frame("paper")["verdict"]) == {"not yet tested"}
+    assert set(ledger.report_frame("quick", chapters=["02_dkrc_model"])["verdict"]) == {"not yet tested"}
+
+
+def test_a_new_run_replaces_the_chapters_rows(data_dir):
+    first = ledger.Ledger("01_euler_lagrange", "quick")
+    first.record("el-eom", "a", "reproduced")
+    first.record("pcc-printed", "b", "partly")
+    first.save()
+    second = ledger.Ledger("01_euler_lagrange", "quick")
+    second.record("el-eom", "c", "not reproduced")
+    second.save()
+    by_id = ledger.report_frame("quick").set_index("id")
+    assert by_id.loc["el-eom", "verdict"] == "not reproduced" and by_id.loc["el-eom", "measured"] == "c"
+    assert by_id.loc["pcc-printed", "verdict"] == "not yet tested"
+
+
+def test_a_claim_recorded_by_two_chapters_has_two_rows(data_dir):
+    for chapter, verdict in (("03_dkrc_control", "partly"), ("05_strategies", "reproduced")):
+        led = ledger.Ledger(chapter, "quick")
+        led.record("dkrc-all-starts", verdict, verdict)
+        led.save()
+    rows = ledger.report_frame("quick").query("id == 'dkrc-all-starts'")
+    assert list(zip(rows["evidence"], rows["verdict"])) == [("03_dkrc_control", "partly"),
+                                                            ("05_strategies", "reproduced")]
+
+
+def test_rendered_rows_show_each_claim_with_its_verdict(data_dir):
+    led = ledger.Ledger("01_euler_lagrange", "quick")
+    led.record("el-eom", "derived <= paper & more", "reproduced")
+    led.record("pcc-printed", "r = 0.89", "not reproduced", note="off")
+    led.save()
+    frame = ledger.report_frame("quick")
+    page = ledger.render_html(frame)
+    assert '<a href="01_euler_lagrange.html">01_euler_lagrange</a>' in page
+    assert "derived &lt;= paper &amp; more" in page  # measured text is escaped
+    rows = {cells[0]: cells for cells in table_rows(page) if cells and cells[0] != "id"}
+    assert rows["el-eom"][5] == "reproduced" and rows["pcc-printed"][5] == "not reproduced"
+    assert rows["pcc-printed"][4] == "r = 0.89off"
+    assert missing_ledger_rows(frame, page) == []
+
+
+def test_the_report_check_can_fail():
+    frame = pd.DataFrame({"id": ["el-eom", "pcc-printed"], "verdict": ["reproduced", "partly"]})
+    page = ("<table><tr><td>el-eom</td><td>x</td><td><span>not reproduced</span></td></tr>"
+            "<tr><td>pcc-printed</td><td>partly</td></tr><tr><td>reproduced</td></tr></table>")
+    # "reproduced" is a substring of "not reproduced" and appears in another row: neither counts
+    assert missing_ledger_rows(frame, page) == [("el-eom", "reproduced")]
+    assert missing_ledger_rows(frame, "") == [("el-eom", "reproduced"), ("pcc-printed", "partly")]

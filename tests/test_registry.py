@@ -1,0 +1,185 @@
+"""Controllers by name, trained or loaded (dkrc_lib.registry)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dkrc_lib import artifacts, envs, registry
+from dkrc_lib.control import policies
+from dkrc_lib.evaluate import rollouts
+from dkrc_lib.learn import dkrc
+from dkrc_lib.models import theta_zoh
+from dkrc_lib.models.costs import STATE_Q, TORQUE_R
+
+
+def _zero_torque(obs):
+    return np.zeros(1, dtype=np.float32)
+
+
+def test_names_are_the_books():
+    assert registry.names() == ["dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc",
+                                "dkrc-state-kept-lqr", "dkrc-mpc", "el-mpc", "el-lqr", "optimal", "ddpg",
+                                "sb3-ddpg"]
+    learned = {n for n in registry.names() if registry.CONTROLLERS[n].learned}
+    assert learned == {"dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc", "dkrc-state-kept-lqr",
+                       "dkrc-mpc", "ddpg", "sb3-ddpg"}
+
+
+def test_load_refuses_unknown_names_profiles_and_bad_seeds():
+    with pytest.raises(ValueError, match="unknown controller 'dkrc-magic'; choose from dkrc-faithful-mpc"):
+        registry.load("dkrc-magic")
+    with pytest.raises(ValueError, match="unknown profile 'huge'"):
+        registry.load("el-mpc", profile="huge")
+    with pytest.raises(ValueError, match="seed must be an integer >= 0, got -1"):
+        registry.load("el-mpc", seed=-1)
+    with pytest.raises(ValueError, match="unknown DKRC variant 'bilinear'; choose from faithful, state-kept"):
+        registry.dkrc_config("bilinear", "quick")
+
+
+def test_artifact_stems_and_files(data_dir):
+    stem = registry.artifact_stem("dkrc", "state-kept", "quick", 3)
+    assert stem == data_dir / "artifacts" / "quick" / "dkrc-state-kept-seed3"
+    assert registry.controller_artifacts("el-lqr", "quick", 0) == []
+    assert registry.controller_artifacts("dkrc-faithful-lqr", "quick", 1) == [
+        data_dir / "artifacts" / "quick" / "dkrc-faithful-seed1.json",
+        data_dir / "artifacts" / "quick" / "dkrc-faithful-seed1.safetensors"]
+    assert registry.controller_artifacts("sb3-ddpg", "quick", 0)[0].name == "ddpg-sb3-seed0.json"
+    with pytest.raises(ValueError, match="unknown artifact kind 'ppo'"):
+        registry.artifact_stem("ppo", "paper", "quick", 0)
+    with pytest.raises(ValueError, match="unknown dkrc variant 'kept'"):
+        registry.artifact_stem("dkrc", "kept", "quick", 0)
+
+
+def test_configs_follow_the_profile():
+    faithful, kept = registry.dkrc_config("faithful", "quick"), registry.dkrc_config("state-kept", "quick")
+    assert faithful == dkrc.DKRCConfig(n_transitions=400, epochs=3)
+    assert kept == faithful.replace(keep_state=True, pred_steps=10, pred_weight=1.0)
+    assert registry.dkrc_config("faithful", "paper") == dkrc.DKRCConfig()  # the paper's scale is the default
+    d = registry.ddpg_config("quick")
+    assert d.total_steps == 600 and d.learning_starts == 300 and d.eval_every == 60
+    assert registry.ddpg_config("paper").learning_starts == 1_000
+    s = registry.sb3_config("paper")
+    assert s.total_steps == 20_000 and s.learning_starts == 10_000
+
+
+def test_el_lqr_is_the_lqr_of_the_theta_zoh():
+    c = registry.load("el-lqr", "quick")
+    K, _, _ = registry.dlqr(*theta_zoh(), STATE_Q, TORQUE_R)
+    assert isinstance(c, policies.AngleLQR) and c.name == "el-lqr"
+    np.testing.assert_allclose(c.K, K)
+    assert c.act(envs.state_to_obs(0.01, -0.02))[0] == pytest.approx(-(K[0, 0] * 0.01 - K[0, 1] * 0.02), rel=1e-5)
+
+
+@pytest.mark.parametrize("name", ["el-lqr", "el-mpc", "optimal", "dkrc-mpc"])
+def test_working_controllers_balance_where_zero_torque_falls(name, data_dir):
+    start = (0.3, 0.0)
+    assert not rollouts.rollout(_zero_torque, *start).success  # the test can tell a controller from none
+    c = registry.load(name, "quick", 0)
+    tr = rollouts.rollout(c, *start)
+    assert tr.success and tr.ret > -10
+    assert np.all(np.abs(tr.u) <= 2.0)
+
+
+def test_the_optimum_swings_up_from_the_bottom():
+    tr = rollouts.rollout(registry.load("optimal", "quick"), np.pi, 0.0)
+    assert tr.success
+
+
+def test_lifted_controllers_use_their_variants_model(tiny_profile, data_dir, monkeypatch):
+    kept = registry.load_dkrc_model("state-kept", "tiny", 0)
+    assert (data_dir / "artifacts" / "tiny" / "dkrc-state-kept-seed0.safetensors").exists()
+    monkeypatch.setattr(dkrc, "train_dkrc", lambda *a, **k: pytest.fail("retrained an existing artifact"))
+    for name, cls in (("dkrc-state-kept-mpc", policies.LiftedMPC), ("dkrc-state-kept-lqr", policies.LiftedLQR)):
+        c = registry.load(name, "tiny", 0)
+        assert isinstance(c, cls) and c.name == name and c.train_samples == 200
+        np.testing.assert_array_equal(c.model.A, kept.A)
+        assert c.model.cfg.keep_state
+    mpc = registry.load("dkrc-state-kept-mpc", "tiny", 0)
+    assert mpc.mpc.horizon == policies.MPC_HORIZON
+    np.testing.assert_array_equal(mpc.mpc.A, kept.A)
+
+
+def test_faithful_controllers_train_their_own_model(tiny_profile, data_dir):
+    c = registry.load("dkrc-faithful-mpc", "tiny", 1)
+    assert not c.model.cfg.keep_state and c.model.seed == 1
+    assert (data_dir / "artifacts" / "tiny" / "dkrc-faithful-seed1.json").exists()
+    assert not (data_dir / "artifacts" / "tiny" / "dkrc-state-kept-seed1.json").exists()
+
+
+def test_dkrc_local_is_built_on_the_profiles_data(tiny_profile):
+    c = registry.load("dkrc-mpc", "tiny", 0)
+    assert isinstance(c, policies.LocalMPC) and c.cost == "angle" and c.train_samples == 200
+    data = registry.local_dkrc_data("tiny", 0)
+    from dkrc_lib.control.local import LocalModel
+
+    assert c.local.n_samples == data.n == 200 and c.local.k == 128
+    np.testing.assert_array_equal(c.local.M_global, LocalModel(data, k=128).M_global)
+
+
+def test_a_corrupt_artifact_is_refused_with_the_hint_to_retrain(tiny_profile, data_dir):
+    registry.load_dkrc_model("faithful", "tiny", 0)
+    stem = data_dir / "artifacts" / "tiny" / "dkrc-faithful-seed0"
+    stem.with_suffix(".safetensors").write_bytes(b"\x00" * 16)
+    with pytest.raises(artifacts.ArtifactError, match=r"(?s)corrupt.*delete .*dkrc-faithful-seed0\.\* to retrain"):
+        registry.load_dkrc_model("faithful", "tiny", 0)
+
+
+def test_an_artifact_of_another_config_is_refused(tiny_profile, data_dir, monkeypatch):
+    registry.load_dkrc_model("faithful", "tiny", 0)
+    from dkrc_lib.book import profiles
+
+    monkeypatch.setitem(profiles.PROFILES, "tiny", tiny_profile.replace(dkrc_epochs=2))  # same name, other budget
+    with pytest.raises(artifacts.ArtifactError, match=r"(?s)config is .*expected .*to retrain"):
+        registry.load_dkrc_model("faithful", "tiny", 0)
+
+
+def test_available_leaves_out_what_cannot_be_built_with_the_reason(monkeypatch):
+    real = registry.load
+
+    def load(name, profile, seed=0):
+        if name == "dkrc-faithful-lqr":
+            raise ValueError("no LQR for this lifted model: not stabilisable")
+        return real(name, profile, seed)
+
+    monkeypatch.setattr(registry, "load", load)
+    usable, reasons = registry.available(["el-lqr", "dkrc-faithful-lqr"], "quick")
+    assert usable == ["el-lqr"]
+    assert reasons == {"dkrc-faithful-lqr": "no LQR for this lifted model: not stabilisable"}
+
+
+def _artifact_contents(folder):
+    out = {}
+    for path in sorted(folder.rglob("*")):
+        if path.suffix == ".safetensors":
+            out[path.name] = path.read_bytes()
+        elif path.suffix == ".json":
+            meta = json.loads(path.read_text())
+            meta.pop("train_seconds")  # wall time: the one entry that may differ
+            out[path.name] = meta
+    return out
+
+
+def test_train_missing_in_parallel_equals_serial(tiny_profile, tmp_path, monkeypatch):
+    results = {}
+    for mode, workers in (("serial", 1), ("parallel", 2)):
+        folder = tmp_path / mode
+        monkeypatch.setenv("DKRC_DATA_DIR", str(folder))
+        registry.train_missing("dkrc", "faithful", "tiny", [0, 1], workers=workers)
+        results[mode] = _artifact_contents(folder)
+    assert sorted(results["serial"]) == ["dkrc-faithful-seed0.json", "dkrc-faithful-seed0.safetensors",
+                                         "dkrc-faithful-seed1.json", "dkrc-faithful-seed1.safetensors"]
+    assert results["parallel"] == results["serial"]  # byte-identical tensors, identical metadata
+    assert results["serial"]["dkrc-faithful-seed0.safetensors"] != results["serial"]["dkrc-faithful-seed1.safetensors"]
+
+
+def test_train_missing_trains_only_what_is_missing(tiny_profile, data_dir, monkeypatch):
+    registry.train_missing("dkrc", "faithful", "tiny", [0], workers=1)
+    trained = []
+    monkeypatch.setattr(registry, "_train_one", lambda args: trained.append(args))
+    registry.train_missing("dkrc", "faithful", "tiny", [0, 1], workers=1)
+    assert trained == [("dkrc", "faithful", "tiny", 1)]
+    with pytest.raises(ValueError, match="workers must be an integer >= 1"):
+        registry.train_missing("dkrc", "faithful", "tiny", [0], workers=0)
+    with pytest.raises(ValueError, match="seed must be an integer >= 0"):
+        registry.train_missing("dkrc", "faithful", "tiny", [-1])

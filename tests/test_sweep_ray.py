@@ -1,0 +1,124 @@
+"""Sweeps: settings refused before any work, and a Ray cluster giving the serial engine's numbers.
+
+The Ray test starts a real local head (``ray start --head``) on a free port with a
+token of its own, runs a tiny sweep against it by ``--address`` and stops the head
+afterwards, also when the test fails.
+"""
+
+import json
+import os
+import secrets
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from dkrc_lib import sweep
+
+RAY = Path(sys.executable).with_name("ray")
+
+
+def _cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "dkrc_lib", *args], capture_output=True, text=True, env=env,
+                          timeout=300)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["nope", "--seeds", "0"], "unknown controller 'nope'"),
+    (["dkrc-mpc", "--seeds", "0", "--set", "lift_dim=4"], "takes no setting 'lift_dim'"),
+    (["dkrc-mpc", "--seeds", "0", "--set", "bogus=1"], "unknown setting 'bogus'"),
+    (["dkrc-mpc", "--seeds", "0", "--set", "transitions=410"], "multiple of the 20-step episodes"),
+    (["ddpg", "--seeds", "0", "--set", "steps=0"], "steps must be an integer >= 1"),
+    (["ddpg", "--seeds", "0", "--set", "steps=a"], "must be integers"),
+    (["ddpg", "--seeds", "-1"], "expected a non-negative integer"),
+    (["el-mpc", "--seeds", "0", "--address", "127.0.0.1:1"], "--address needs --engine ray"),
+])
+def test_sweep_refuses_bad_input_before_any_work(tmp_path, args, message):
+    env = {**os.environ, "DKRC_DATA_DIR": str(tmp_path)}
+    res = _cli("sweep", *args, "--profile", "quick", env=env)
+    assert res.returncode == 2, res.stderr
+    assert message in res.stderr
+    assert "Traceback" not in res.stderr
+    assert not any(tmp_path.iterdir())  # nothing trained, nothing saved
+
+
+def test_grid_is_every_combination_checked():
+    combos = sweep.grid("dkrc-faithful-mpc", {"lift_dim": [4, 8], "horizon": [10, 20, 30]}, "quick")
+    assert len(combos) == 6 and combos[0] == {"lift_dim": 4, "horizon": 10}
+    assert sweep.grid("el-lqr", {}, "quick") == [{}]
+    with pytest.raises(ValueError, match="non-empty list"):
+        sweep.grid("el-mpc", {"horizon": []}, "quick")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def ray_head(tmp_path):
+    """A local Ray head on a free port, with an authentication token of its own; stopped afterwards."""
+    token = tmp_path / "ray_token"
+    token.write_text(secrets.token_hex(32))
+    env = {**os.environ, "RAY_AUTH_TOKEN_PATH": str(token)}
+    port = _free_port()
+    start = subprocess.run([str(RAY), "start", "--head", f"--port={port}", "--num-cpus=2",
+                            "--include-dashboard=false", "--disable-usage-stats"],
+                           capture_output=True, text=True, env=env, timeout=300)
+    try:
+        assert start.returncode == 0, start.stdout + start.stderr
+        yield f"127.0.0.1:{port}", env
+    finally:
+        subprocess.run([str(RAY), "stop", "--force"], capture_output=True, env=env, timeout=300)
+
+
+def test_ray_sweep_equals_serial_sweep(ray_head, tmp_path):
+    address, env = ray_head
+    nodes = subprocess.run(
+        [sys.executable, "-c", f"import ray; ray.init(address={address!r}, log_to_driver=False); "
+                               "print(' '.join(n['NodeID'] for n in ray.nodes() if n['Alive']))"],
+        capture_output=True, text=True, env=env, timeout=300)
+    assert nodes.returncode == 0, nodes.stderr
+    head_nodes = nodes.stdout.split()
+    assert len(head_nodes) == 1
+
+    args = ["sweep", "dkrc-faithful-mpc", "--profile", "quick", "--seeds", "0", "1",
+            "--set", "lift_dim=4,6", "--episodes", "1", "--json"]
+    on_ray = _cli(*args, "--engine", "ray", "--address", address,
+                  env={**env, "DKRC_DATA_DIR": str(tmp_path / "ray")})
+    assert on_ray.returncode == 0, on_ray.stderr
+    serial = _cli(*args, env={**env, "DKRC_DATA_DIR": str(tmp_path / "serial")})
+    assert serial.returncode == 0, serial.stderr
+    ray_rows, serial_rows = json.loads(on_ray.stdout), json.loads(serial.stdout)  # stdout is JSON only
+
+    assert len(ray_rows) == len(serial_rows) == 4
+    assert {r["node_id"] for r in ray_rows} == {head_nodes[0]}
+    assert {r["node_id"] for r in serial_rows} == {"local"}
+    for a, b in zip(ray_rows, serial_rows):
+        assert (a["seed"], a["settings"]) == (b["seed"], b["settings"])
+        assert a["mean_return"] == b["mean_return"] and a["success_rate"] == b["success_rate"]
+        assert a["train_samples"] == b["train_samples"]
+    # the tasks sent their artifacts back: the driver wrote the same model files as the serial run
+    made = sorted(p.name for p in (tmp_path / "ray" / "artifacts" / "quick").glob("*.safetensors"))
+    assert made == ["dkrc-faithful-lift_dim4-seed0.safetensors", "dkrc-faithful-lift_dim4-seed1.safetensors",
+                    "dkrc-faithful-lift_dim6-seed0.safetensors", "dkrc-faithful-lift_dim6-seed1.safetensors"]
+    for name in made:
+        assert (tmp_path / "ray" / "artifacts" / "quick" / name).read_bytes() == \
+            (tmp_path / "serial" / "artifacts" / "quick" / name).read_bytes()
+    assert list((tmp_path / "ray" / "results" / "quick" / "sweeps").glob("dkrc-faithful-mpc-*.json"))
+
+    # a second sweep on the cluster loads the driver's artifacts instead of retraining
+    again = _cli(*args, "--engine", "ray", "--address", address, env={**env, "DKRC_DATA_DIR": str(tmp_path / "ray")})
+    assert again.returncode == 0, again.stderr
+    assert [r["mean_return"] for r in json.loads(again.stdout)] == [r["mean_return"] for r in ray_rows]
+
+
+def test_unreachable_cluster_is_a_clear_error(tmp_path):
+    res = _cli("sweep", "el-mpc", "--profile", "quick", "--seeds", "0", "--episodes", "1", "--engine", "ray",
+               "--address", f"127.0.0.1:{_free_port()}",
+               env={**os.environ, "DKRC_DATA_DIR": str(tmp_path), "RAY_AUTH_MODE": "disabled"})
+    assert res.returncode == 2
+    assert "could not reach the Ray cluster" in res.stderr and "Traceback" not in res.stderr
