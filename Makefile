@@ -8,7 +8,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-from-lock
 PROFILE ?= paper
 
-.PHONY: book test chapters lock clean
+.PHONY: book test browser chapters lock clean
 
 # (Re)create the environment when the lock or the project file is newer than it.
 $(STAMP): environment.lock pyproject.toml
@@ -22,9 +22,18 @@ book: $(STAMP)
 	$(PY) -m dkrc_lib run --profile $(PROFILE)
 	$(PY) -m dkrc_lib build
 
-## The test suite: library tests, every chapter in the quick profile, a strict book build.
-test: $(STAMP)
+## The test suite: library tests, every chapter in the quick profile, a strict book build opened in Chromium.
+test: $(STAMP) browser
 	$(PY) -m pytest
+
+## Debian's Chromium and its driver for the browser test (installed when missing and we are root).
+browser:
+	@if command -v chromium >/dev/null && command -v chromedriver >/dev/null; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "installing Debian's chromium and chromium-driver for the browser test"; \
+		(apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium chromium-driver >/dev/null) \
+			|| echo "could not install chromium: the browser test will be skipped"; \
+	else echo "chromium or chromedriver missing and not root: the browser test will be skipped"; fi
 
 ## Regenerate environment.lock from the direct requirements in pyproject.toml.
 lock:

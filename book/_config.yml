@@ -17,9 +17,13 @@ parse:
 sphinx:
   extra_extensions:
     - sphinx-mathjax-offline
+  local_extensions:
+    unique_scripts: _ext/
   config:
     nb_merge_streams: true
     html_show_copyright: false
+    html_context:
+      default_mode: light  # without it the theme logs "Got invalid theme mode" as a console error
     numfig: true
     suppress_warnings: ["mystnb.unknown_mime_type"]
     html_theme_options:

@@ -4,7 +4,8 @@ The folders show the architecture, from the bottom up (a lower layer never impor
 a higher one):
 
 ``config``, ``artifacts``
-    configuration base and argument checks; atomic writes and safe loads (JSON, safetensors).
+    configuration base, argument checks and ``RunError``; atomic writes and safe loads (JSON,
+    safetensors).
 ``envs``
     what is controlled: ``pendulum`` (Gymnasium's Pendulum-v1, its exact update and cost),
     ``noise`` (multiplicative observation noise).
@@ -12,7 +13,8 @@ a higher one):
     what is known: ``euler_lagrange`` (the equation of motion, its linearisations and ZOH),
     ``costs`` (the environment's cost as quadratic weights).
 ``evaluate``
-    playing games and measuring them: ``rollouts``, ``metrics``, ``analysis``.
+    playing games and measuring them: ``rollouts``, ``metrics``, ``analysis``, ``strategies``
+    (the paper's comparisons of control strategies).
 ``learn``
     what is learned: ``transitions`` (data), ``dkrc`` (the lift and its training), ``ddpg``,
     ``sb3`` (stable-baselines3 agents), ``nets`` (the MLP builder).

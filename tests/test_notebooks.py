@@ -8,6 +8,7 @@ import re
 
 import pytest
 
+import browser
 from dkrc_lib.book import ledger, paper, pipeline
 from report_page import missing_ledger_rows
 
@@ -57,3 +58,17 @@ def test_book_builds_strictly_and_offline(book):
     assert missing_ledger_rows(frame, report) == []
     tested = frame[frame["verdict"] != "not yet tested"]
     assert len(tested) > 0 and set(tested["evidence"]) <= set(pipeline.chapters())
+
+
+@pytest.mark.book
+def test_every_page_reads_right_in_a_real_browser(book):
+    """Every page opened in headless Chromium: no console error, all math rendered by MathJax,
+    every image loaded, every internal link resolves (to a file, and to its anchor)."""
+    why_not = browser.available()
+    if why_not:
+        pytest.skip(f"no browser: {why_not}")
+    html_dir = book / "_build" / "html"
+    if not (html_dir / "index.html").exists():
+        pipeline.build_book(book, strict=True)
+    assert len(browser.pages(html_dir)) >= len(pipeline.chapters()) + 1
+    assert browser.check_book(html_dir) == {}

@@ -11,6 +11,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from ..config import check_int
+
 __all__ = ["mlp", "use_one_thread"]
 
 
@@ -27,8 +29,8 @@ def mlp(sizes, activation: type[nn.Module] = nn.Tanh, out_activation: nn.Module 
       (2): Linear(in_features=8, out_features=1, bias=True)
     )
     """
-    sizes = list(sizes)
-    if len(sizes) < 2 or any(isinstance(s, bool) or not isinstance(s, int) or s < 1 for s in sizes):
+    sizes = [check_int("layer size", s) for s in sizes]
+    if len(sizes) < 2:
         raise ValueError(f"sizes must be at least two positive integers, got {sizes!r}")
     layers: list[nn.Module] = []
     for i in range(len(sizes) - 1):

@@ -1,0 +1,103 @@
+"""Open the pages of a built book in headless Chromium (selenium + Debian's chromedriver) and report
+what a reader's browser would show wrong: console errors, math MathJax did not render, images that
+did not load, internal links that lead nowhere."""
+
+from __future__ import annotations
+
+import re
+import shutil
+from pathlib import Path
+from urllib.parse import unquote, urlparse
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+CHROMEDRIVER = shutil.which("chromedriver") or "/usr/bin/chromedriver"
+_NOT_PAGES = {"webpack-macros.html", "sbt-webpack-macros.html"}  # theme templates Sphinx copies, not pages
+
+
+def available() -> str | None:
+    """None if the browser can run here, else why not."""
+    missing = [p for p in (CHROMIUM, CHROMEDRIVER) if not Path(p).exists()]
+    return f"not installed: {', '.join(missing)} (make test installs Debian's chromium and chromium-driver)" \
+        if missing else None
+
+
+def pages(html_dir: Path) -> list[Path]:
+    """The book's pages (no static files, no theme templates)."""
+    return sorted(p for p in html_dir.rglob("*.html")
+                  if "_static" not in p.parts and "_sources" not in p.parts and p.name not in _NOT_PAGES)
+
+
+def open_browser():
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--no-first-run", "--window-size=1280,900"):
+        options.add_argument(flag)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    driver.set_page_load_timeout(60)
+    driver.set_script_timeout(60)
+    return driver
+
+
+_MATH_DONE = """
+const done = arguments[arguments.length - 1];
+const report = () => done({
+  math: document.querySelectorAll('.math').length,
+  unrendered: [...document.querySelectorAll('.math')].filter(e => !e.querySelector('mjx-container'))
+                .map(e => e.textContent.slice(0, 60)),
+  brokenImages: [...document.images].filter(i => !(i.complete && i.naturalWidth > 0))
+                .map(i => i.getAttribute('src')),
+  links: [...document.querySelectorAll('a[href]')].map(a => a.href),
+});
+if (document.querySelector('.math') && window.MathJax && MathJax.startup && MathJax.startup.promise) {
+  MathJax.startup.promise.then(report, report);
+} else if (document.querySelector('.math')) {
+  setTimeout(report, 3000);  // MathJax missing or slow: report what there is
+} else { report(); }
+"""
+
+
+def _ids(path: Path, cache: dict) -> set[str]:
+    if path not in cache:
+        cache[path] = set(re.findall(r'\bid="([^"]+)"', path.read_text(errors="ignore")))
+    return cache[path]
+
+
+def check_page(driver, page: Path, html_dir: Path, id_cache: dict) -> list[str]:
+    """The problems a reader would meet on ``page`` (empty when there are none)."""
+    driver.get_log("browser")  # forget the previous page's messages
+    driver.get(page.as_uri())
+    found = driver.execute_async_script(_MATH_DONE)
+    problems = [f"console: {entry['message'][:200]}" for entry in driver.get_log("browser")
+                if entry["level"] == "SEVERE"]
+    problems += [f"math not rendered: {text!r}" for text in found["unrendered"]]
+    problems += [f"image not loaded: {src}" for src in found["brokenImages"]]
+    for href in found["links"]:
+        url = urlparse(href)
+        if url.scheme != "file":
+            continue  # external links are not followed (the book loads nothing from the network)
+        target = Path(unquote(url.path))
+        if not target.exists():
+            problems.append(f"link to a missing file: {href}")
+        elif url.fragment and target.suffix == ".html" and unquote(url.fragment) not in _ids(target, id_cache):
+            problems.append(f"link to a missing anchor: {href}")
+    return problems
+
+
+def check_book(html_dir: Path) -> dict[str, list[str]]:
+    """Every page's problems, ``{page: [problem, ...]}`` for the pages that have any."""
+    driver = open_browser()
+    out, id_cache = {}, {}
+    try:
+        for page in pages(html_dir):
+            problems = check_page(driver, page, html_dir, id_cache)
+            if problems:
+                out[str(page.relative_to(html_dir))] = problems
+    finally:
+        driver.quit()
+    return out
