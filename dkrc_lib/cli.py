@@ -108,6 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--profile", choices=profile_names(), default="paper")
     run.add_argument("--seed", type=_nonneg_int, default=0)
     run.add_argument("--book-dir", default=None, help="book folder (default: book/)")
+    run.add_argument("--force", action="store_true",
+                     help="execute every chapter, also those whose inputs are unchanged since their last run")
     run.add_argument(
         "-p", "--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
         help="extra notebook parameter (repeatable)",
@@ -150,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(pipeline.chapters()))
         elif args.command == "run":
             extra = dict(args.param)
-            pipeline.run_chapters(args.chapters, args.profile, book_dir, seed=args.seed, extra=extra)
+            pipeline.run_chapters(args.chapters, args.profile, book_dir, seed=args.seed, extra=extra, force=args.force)
         elif args.command == "evaluate":
             _evaluate(args)
         elif args.command == "sweep":

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import hashlib
-from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from . import registry
 from .artifacts import ArtifactError, read_json, write_json
+from .book.inputs import library_hash
 from .book.paths import results_dir
 from .book.profiles import get_profile
 from .config import check_int
@@ -20,15 +19,9 @@ from .evaluate.rollouts import EVAL_SEED, evaluate
 __all__ = ["code_hash", "cache_key", "evaluate_controllers", "summarise"]
 
 
-@lru_cache(maxsize=1)
 def code_hash() -> str:
     """Hash of the library's source: cached evaluations are reused only by the same code."""
-    h = hashlib.sha256()
-    root = Path(__file__).parent
-    for path in sorted(root.rglob("*.py")):
-        h.update(str(path.relative_to(root)).encode())
-        h.update(path.read_bytes())
-    return h.hexdigest()[:16]
+    return library_hash()
 
 
 def cache_key(name: str, profile: str, seed: int) -> dict:

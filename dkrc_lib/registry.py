@@ -33,6 +33,7 @@ from typing import Callable
 
 from . import artifacts
 from .book import paper
+from .book.inputs import record_read
 from .book.paths import artifacts_dir
 from .book.profiles import Profile, get_profile
 from .config import check_choice, check_int, check_seed
@@ -115,13 +116,16 @@ def _load_or_train(stem: Path, load: Callable, train: Callable):
 
     A corrupt or mismatched artifact is refused, with the hint to delete it to retrain.
     """
-    if stem.with_suffix(".json").exists():
+    files = (stem.with_suffix(".json"), stem.with_suffix(".safetensors"))
+    if files[0].exists():
         try:
-            return load(stem)
+            model = load(stem)
         except artifacts.ArtifactError as err:
             raise artifacts.ArtifactError(f"{err}\n(delete {stem}.* to retrain it)") from None
-    model = train()
-    model.save(stem)
+    else:
+        model = train()
+        model.save(stem)
+    record_read(*files)  # a chapter that uses this model depends on these files
     return model
 
 

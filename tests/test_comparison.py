@@ -95,7 +95,9 @@ def test_cache_key_is_the_code_and_the_artifacts_bytes(data_dir):
     for path in sorted(root.rglob("*.py")):
         h.update(str(path.relative_to(root)).encode())
         h.update(path.read_bytes())
-    comparison.code_hash.cache_clear()
+    from dkrc_lib.book import inputs
+
+    inputs.library_hash.cache_clear()
     assert comparison.code_hash() == h.hexdigest()[:16]
 
 

@@ -245,3 +245,48 @@ def test_prepare_book_dir_copies_the_static_sources_only(tmp_path):
     assert (dest / "_toc.yml").exists() and (dest / "intro.md").exists()
     assert not (dest / "chapters").exists() and not (dest / "_build").exists()
     assert pipeline.prepare_book_dir(pipeline.BOOK_DIR) == pipeline.BOOK_DIR  # the book itself is left alone
+
+
+READER = _chapter('''
+    # A chapter that reads a file
+
+    ```{code-cell} ipython3
+    :tags: [parameters]
+
+    profile = "paper"  # run profile
+    seed = 0  # seed
+    path = ""  # a file the chapter reads
+    ```
+
+    ```{code-cell} ipython3
+    from dkrc_lib.book.inputs import record_read
+
+    record_read(path)
+    print(open(path).read())
+    ```
+    ''')
+
+
+def test_a_chapter_runs_again_only_when_an_input_changed(notebooks, tmp_path, data_dir):
+    (notebooks / "01_reader.md").write_text(READER)
+    book, data = tmp_path / "book", tmp_path / "input.txt"
+    data.write_text("first")
+    lines = []
+
+    def run(seed=0, **options):
+        lines.clear()
+        return pipeline.run_chapters(["reader"], "quick", book, seed=seed, extra={"path": str(data)},
+                                     echo=lambda line, **_: lines.append(line), **options)
+
+    assert list(run()) == ["01_reader"]  # a first run executes
+    assert run() == {} and "inputs unchanged since its last run, not executed again" in lines[0]
+    data.write_text("second")  # a file it read changed
+    assert list(run()) == ["01_reader"]
+    assert list(run(seed=1)) == ["01_reader"]  # a parameter changed
+    assert run(seed=1) == {}
+    (notebooks / "01_reader.md").write_text(READER.replace("# A chapter", "# The chapter"))  # its source
+    assert list(run(seed=1)) == ["01_reader"]
+    assert list(run(seed=1, force=True)) == ["01_reader"]
+    (book / "chapters" / "01_reader.ipynb").unlink()  # its page is gone
+    assert list(run(seed=1)) == ["01_reader"]
+    assert any(line.startswith("time per chapter: 01_reader") for line in lines)

@@ -16,6 +16,7 @@ import pandas as pd
 
 from ..artifacts import read_json, write_json
 from . import paper
+from .inputs import record_read
 from .paths import results_dir
 from .profiles import get_profile
 
@@ -84,6 +85,7 @@ def load_rows(profile: str, chapters: list[str] | None = None) -> list[dict]:
     rows = []
     folder = _ledger_dir(profile)
     for path in sorted(folder.glob("*.json")):
+        record_read(path)  # the report depends on the chapters' rows
         data = read_json(path)
         if chapters is not None and data["chapter"] not in chapters:
             continue

@@ -4,9 +4,11 @@ Each chapter is a jupytext (MyST markdown) notebook in ``notebooks/`` with a cel
 tagged ``parameters`` (:mod:`.parameters` reads and checks it). :func:`run_chapters`
 checks every chapter name and parameter first, then converts each chapter with
 jupytext and executes it with papermill; only a chapter that ran to the end is
-published as ``<book>/chapters/<stem>.ipynb`` (with the injected cell hidden). A
-chapter that fails is kept as ``<book>/_failed/<stem>.ipynb`` and its page is
-removed, so :func:`build_book` refuses to build until it has run. The build is a
+published as ``<book>/chapters/<stem>.ipynb`` (with the injected cell hidden), with
+the fingerprint of its inputs (:mod:`.inputs`) in ``<book>/_stamps/<stem>.json``; a
+later :func:`run_chapters` skips a chapter whose inputs are unchanged. A chapter that
+fails is kept as ``<book>/_failed/<stem>.ipynb`` and its page is removed, so
+:func:`build_book` refuses to build until it has run. The build is a
 strict Jupyter Book build whose warnings are reported as :class:`BuildFailed`.
 """
 
@@ -23,7 +25,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..artifacts import write_json
+from ..artifacts import ArtifactError, read_json, write_json
+from .inputs import READS_ENV, fingerprint, reads_of
 from .parameters import Parameter, check_parameters, read_parameters
 from .paths import REPO_ROOT, results_dir
 from .profiles import get_profile
@@ -39,13 +42,15 @@ __all__ = [
     "plan_parameters",
     "prepare_book_dir",
     "run_chapter",
+    "is_up_to_date",
     "run_chapters",
+    "read_timings",
     "build_book",
 ]
 
 NOTEBOOK_DIR = REPO_ROOT / "notebooks"
 BOOK_DIR = REPO_ROOT / "book"
-_GENERATED = {"_build", "chapters", "_failed"}
+_GENERATED = {"_build", "chapters", "_failed", "_stamps"}
 
 
 class ChapterFailed(RuntimeError):
@@ -202,10 +207,15 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
     book_dir = Path(book_dir)
     output = book_dir / "chapters" / f"{stem}.ipynb"
     failed = book_dir / "_failed" / f"{stem}.ipynb"
+    stamp = _stamp_path(stem, book_dir)
+    stamp.unlink(missing_ok=True)
     notebook = jupytext.read(NOTEBOOK_DIR / f"{stem}.md")
     with tempfile.TemporaryDirectory() as tmp:
         source, executed = Path(tmp) / f"{stem}.ipynb", Path(tmp) / f"{stem}.executed.ipynb"
+        reads_log = Path(tmp) / "reads.txt"
         jupytext.write(notebook, source)
+        previous_log = os.environ.get(READS_ENV)
+        os.environ[READS_ENV] = str(reads_log)  # the kernel inherits it and lists the files it reads
         try:
             pm.execute_notebook(
                 str(source),
@@ -229,11 +239,54 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
             else:
                 what = f"did not run to the end: {type(err).__name__}: {err}"
             raise ChapterFailed(f"chapter {stem} {what}\n{kept}the chapter's page was removed") from None
+        finally:
+            if previous_log is None:
+                os.environ.pop(READS_ENV, None)
+            else:
+                os.environ[READS_ENV] = previous_log
         _hide_injected_parameters(executed)
         output.parent.mkdir(parents=True, exist_ok=True)
         shutil.move(executed, output)
+        reads = reads_of(reads_log)
     failed.unlink(missing_ok=True)
+    write_json(stamp, {"chapter": stem, "inputs": fingerprint(NOTEBOOK_DIR / f"{stem}.md", parameters, reads)})
     return output
+
+
+def _stamp_path(stem: str, book_dir: Path) -> Path:
+    return Path(book_dir) / "_stamps" / f"{stem}.json"
+
+
+def is_up_to_date(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_DIR) -> bool:
+    """Whether the chapter's published page was made from the inputs it would have now.
+
+    True when the page and its stamp exist and the fingerprint of the chapter's
+    source, the library, ``parameters``, the paper's values and the files the last run
+    read (hashed again now) equals the stamp's.
+    """
+    book_dir = Path(book_dir)
+    if not (book_dir / "chapters" / f"{stem}.ipynb").exists():
+        return False
+    try:
+        stamp = read_json(_stamp_path(stem, book_dir))
+        recorded = stamp["inputs"]
+        reads = list(recorded["reads"])
+    except (ArtifactError, KeyError, TypeError):
+        return False
+    return fingerprint(NOTEBOOK_DIR / f"{stem}.md", parameters, reads) == recorded
+
+
+def read_timings(profile: str) -> dict[str, float]:
+    """The wall time of each chapter's last execution in this profile (seconds), as recorded by
+    :func:`run_chapters` (the report chapter shows them)."""
+    from .inputs import record_read
+
+    path = results_dir(get_profile(profile).name) / "timings.json"
+    record_read(path)
+    try:
+        return read_json(path)
+    except ArtifactError:
+        return {}
 
 
 def run_chapters(
@@ -243,11 +296,14 @@ def run_chapters(
     seed: int = 0,
     extra: dict | None = None,
     echo=print,
+    force: bool = False,
 ) -> dict[str, float]:
-    """Execute chapters in book order; returns their wall times in seconds.
+    """Execute chapters in book order; returns the wall times (seconds) of those executed.
 
     Everything is checked (profile, chapter names, parameters) before the first
-    chapter runs. The times are also written to ``data/results/<profile>/timings.json``.
+    chapter runs. A chapter whose inputs are unchanged since its last successful run
+    (:func:`is_up_to_date`) is not executed again, unless ``force``. The times are
+    also written to ``data/results/<profile>/timings.json``.
     """
     profile = get_profile(profile).name
     stems = resolve_chapters(names)
@@ -260,6 +316,9 @@ def run_chapters(
         timings = {}
     durations = {}
     for i, stem in enumerate(stems, 1):
+        if not force and is_up_to_date(stem, plan[stem], book_dir):
+            echo(f"[{i}/{len(stems)}] {stem}: inputs unchanged since its last run, not executed again", flush=True)
+            continue
         echo(f"[{i}/{len(stems)}] {stem} (profile {profile}) ...", flush=True)
         start = time.perf_counter()
         run_chapter(stem, plan[stem], book_dir)
@@ -267,6 +326,9 @@ def run_chapters(
         timings[stem] = round(durations[stem], 1)
         write_json(timings_path, timings)
         echo(f"[{i}/{len(stems)}] {stem} done in {durations[stem]:.1f} s", flush=True)
+    if durations:
+        echo("time per chapter: " + ", ".join(f"{s} {t:.0f} s" for s, t in durations.items())
+             + f"; {sum(durations.values()):.0f} s in all", flush=True)
     return durations
 
 
