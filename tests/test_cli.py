@@ -98,7 +98,11 @@ def test_run_passes_the_checked_options_on(monkeypatch, capsys, tmp_path):
     code, _, _ = _main(capsys, "run", "euler_lagrange", "--profile", "quick", "--seed", "2", "--book-dir",
                        str(tmp_path), "-p", "n_checks=5")
     assert code == 0
-    assert calls == [((["euler_lagrange"], "quick", str(tmp_path)), {"seed": 2, "extra": {"n_checks": 5}})]
+    assert calls == [((["euler_lagrange"], "quick", str(tmp_path)),
+                      {"seed": 2, "extra": {"n_checks": 5}, "force": False})]
+    calls.clear()
+    assert _main(capsys, "run", "report", "--profile", "quick", "--book-dir", str(tmp_path), "--force")[0] == 0
+    assert calls[0][1]["force"] is True
 
 
 def test_chapters_lists_the_chapters(capsys):
