@@ -290,3 +290,5 @@ def test_a_chapter_runs_again_only_when_an_input_changed(notebooks, tmp_path, da
     (book / "chapters" / "01_reader.ipynb").unlink()  # its page is gone
     assert list(run(seed=1)) == ["01_reader"]
     assert any(line.startswith("time per chapter: 01_reader") for line in lines)
+    assert pipeline.read_timings("quick", ["01_reader", "02_never"])["01_reader"] > 0
+    assert pipeline.read_timings("quick", ["02_never"]) == {"02_never": None}

@@ -276,17 +276,24 @@ def is_up_to_date(stem: str, parameters: dict, book_dir: str | os.PathLike = BOO
     return fingerprint(NOTEBOOK_DIR / f"{stem}.md", parameters, reads) == recorded
 
 
-def read_timings(profile: str) -> dict[str, float]:
-    """The wall time of each chapter's last execution in this profile (seconds), as recorded by
-    :func:`run_chapters` (the report chapter shows them)."""
+def _timing_path(profile: str, stem: str) -> Path:
+    return results_dir(get_profile(profile).name) / "timings" / f"{stem}.json"
+
+
+def read_timings(profile: str, stems: list[str]) -> dict[str, float | None]:
+    """The wall time (seconds) of the last execution of each chapter of ``stems`` in this profile,
+    as recorded by :func:`run_chapters` (None for a chapter never run). The report shows them."""
     from .inputs import record_read
 
-    path = results_dir(get_profile(profile).name) / "timings.json"
-    record_read(path)
-    try:
-        return read_json(path)
-    except ArtifactError:
-        return {}
+    out = {}
+    for stem in stems:
+        path = _timing_path(profile, stem)
+        record_read(path)
+        try:
+            out[stem] = float(read_json(path)["seconds"])
+        except (ArtifactError, KeyError, TypeError, ValueError):
+            out[stem] = None
+    return out
 
 
 def run_chapters(
@@ -302,18 +309,13 @@ def run_chapters(
 
     Everything is checked (profile, chapter names, parameters) before the first
     chapter runs. A chapter whose inputs are unchanged since its last successful run
-    (:func:`is_up_to_date`) is not executed again, unless ``force``. The times are
-    also written to ``data/results/<profile>/timings.json``.
+    (:func:`is_up_to_date`) is not executed again, unless ``force``. Each time is also
+    written to ``data/results/<profile>/timings/<chapter>.json``.
     """
     profile = get_profile(profile).name
     stems = resolve_chapters(names)
     plan = plan_parameters(stems, profile, seed, extra)
     book_dir = prepare_book_dir(book_dir)
-    timings_path = results_dir(profile) / "timings.json"
-    try:
-        timings = json.loads(timings_path.read_text())
-    except (OSError, json.JSONDecodeError):
-        timings = {}
     durations = {}
     for i, stem in enumerate(stems, 1):
         if not force and is_up_to_date(stem, plan[stem], book_dir):
@@ -323,8 +325,7 @@ def run_chapters(
         start = time.perf_counter()
         run_chapter(stem, plan[stem], book_dir)
         durations[stem] = time.perf_counter() - start
-        timings[stem] = round(durations[stem], 1)
-        write_json(timings_path, timings)
+        write_json(_timing_path(profile, stem), {"chapter": stem, "seconds": round(durations[stem], 1)})
         echo(f"[{i}/{len(stems)}] {stem} done in {durations[stem]:.1f} s", flush=True)
     if durations:
         echo("time per chapter: " + ", ".join(f"{s} {t:.0f} s" for s, t in durations.items())
