@@ -335,7 +335,7 @@ def check_settings(name: str, settings: dict | None, profile: str | Profile = "p
             takes = ", ".join(spec.settings) or "none"
             raise ValueError(f"controller {name} takes no setting {key!r}; it takes: {takes}")
         settings[key] = check_int(key, value)
-    if spec.artifact is not None and spec.artifact[0] == "dkrc" or name == "dkrc-mpc":
+    if (spec.artifact is not None and spec.artifact[0] == "dkrc") or name == "dkrc-mpc":
         dkrc_config("faithful", profile, settings.get("lift_dim"), settings.get("transitions"))
     if "steps" in settings:
         (ddpg_config if name == "ddpg" else sb3_config)(profile, settings["steps"])

@@ -292,3 +292,14 @@ def test_a_chapter_runs_again_only_when_an_input_changed(notebooks, tmp_path, da
     assert any(line.startswith("time per chapter: 01_reader") for line in lines)
     assert pipeline.read_timings("quick", ["01_reader", "02_never"])["01_reader"] > 0
     assert pipeline.read_timings("quick", ["02_never"]) == {"02_never": None}
+
+
+def test_reads_inside_a_sweep_task_folder_are_not_a_chapters_inputs(tmp_path, monkeypatch):
+    from dkrc_lib.book import inputs, paths
+
+    log = tmp_path / "reads.txt"
+    monkeypatch.setenv(inputs.READS_ENV, str(log))
+    inputs.record_read(tmp_path / "kept.json")
+    with paths.data_root(tmp_path / "task"):
+        inputs.record_read(tmp_path / "task" / "artifact.json")
+    assert inputs.reads_of(log) == [str((tmp_path / "kept.json").resolve())]

@@ -17,7 +17,7 @@ import os
 from functools import lru_cache
 from pathlib import Path
 
-from .paths import PAPER_DIR
+from .paths import PAPER_DIR, in_data_root
 
 __all__ = ["READS_ENV", "record_read", "reads_of", "library_hash", "fingerprint"]
 
@@ -27,9 +27,13 @@ _LIBRARY = Path(__file__).resolve().parents[1]
 
 
 def record_read(*paths: str | os.PathLike) -> None:
-    """Note that the running chapter read these files (nothing happens outside a pipeline run)."""
+    """Note that the running chapter read these files (nothing happens outside a pipeline run).
+
+    Files read inside :func:`~dkrc_lib.book.paths.data_root` (a sweep's task, in a temporary
+    folder of its own) are not the chapter's inputs and are not noted.
+    """
     log = os.environ.get(READS_ENV)
-    if not log:
+    if not log or in_data_root():
         return
     with open(log, "a", encoding="utf-8") as fh:
         for path in paths:

@@ -13,7 +13,7 @@ import contextvars
 import os
 from pathlib import Path
 
-__all__ = ["REPO_ROOT", "PAPER_DIR", "data_dir", "data_root", "artifacts_dir", "results_dir"]
+__all__ = ["REPO_ROOT", "PAPER_DIR", "data_dir", "data_root", "in_data_root", "artifacts_dir", "results_dir"]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 PAPER_DIR = REPO_ROOT / "data" / "paper"
@@ -25,6 +25,11 @@ _ROOT: contextvars.ContextVar[Path | None] = contextvars.ContextVar("dkrc_data_r
 def data_dir() -> Path:
     """Root of the generated data (inside :func:`data_root`, its folder; else ``$DKRC_DATA_DIR`` or ``data/``)."""
     return _ROOT.get() or Path(os.environ.get("DKRC_DATA_DIR", REPO_ROOT / "data"))
+
+
+def in_data_root() -> bool:
+    """Whether the code runs inside :func:`data_root` (a sweep's task, in a folder of its own)."""
+    return _ROOT.get() is not None
 
 
 @contextlib.contextmanager
