@@ -19,7 +19,7 @@ from dkrc_lib import registry
 from dkrc_lib.book.profiles import profile_names
 from dkrc_lib.evaluate import rollouts
 
-MPC_CONTROLLERS = ["dkrc-faithful-mpc", "dkrc-state-kept-mpc", "dkrc-mpc", "el-mpc"]
+MPC_CONTROLLERS = ["dkrc-faithful-mpc", "dkrc-state-kept-mpc", "dkrc-local-mpc", "el-mpc"]
 
 
 def bench(name: str, profile: str, games: int) -> dict:

@@ -13,7 +13,7 @@ name                         what it is
 ``dkrc-faithful-lqr``        LQR on the faithful lifted model
 ``dkrc-state-kept-mpc``      DKRC variant: state kept in the lift, 10-step loss; MPC on it
 ``dkrc-state-kept-lqr``      LQR on that state-kept lifted model
-``dkrc-mpc``                 DKRC-local, the best DKRC variant: local models refitted along
+``dkrc-local-mpc``                 DKRC-local, the best DKRC variant: local models refitted along
                              the plan (LTV MPC), with the environment's angle cost
 ``el-mpc``                   MPC on the Euler-Lagrange ZOH model as printed (eq. zoh_mat)
 ``el-lqr``                   LQR on the ZOH of the Euler-Lagrange linearisation in (th, thdot)
@@ -294,7 +294,7 @@ CONTROLLERS: dict[str, Spec] = {
     "dkrc-state-kept-lqr": Spec("DKRC, state kept in the lift, 10-step loss; LQR on that lifted model",
                                 lambda P, s, o: LiftedLQR(load_dkrc_model("state-kept", P, s, settings=o)),
                                 True, ("dkrc", "state-kept"), _DKRC_LIFTED),
-    "dkrc-mpc": Spec("DKRC-local: local least-squares models refitted along the plan, angle cost (best variant)",
+    "dkrc-local-mpc": Spec("DKRC-local: local least-squares models refitted along the plan, angle cost (best variant)",
                      _build_dkrc_local, True, None, ("transitions", "horizon")),
     "el-mpc": Spec("MPC on the Euler-Lagrange ZOH model as the paper prints it (eq. zoh_mat)",
                    lambda P, s, o: StateMPC(paper.matrix("A_d"), paper.matrix("B_d"), **_horizon(o)), False,
@@ -335,7 +335,7 @@ def check_settings(name: str, settings: dict | None, profile: str | Profile = "p
             takes = ", ".join(spec.settings) or "none"
             raise ValueError(f"controller {name} takes no setting {key!r}; it takes: {takes}")
         settings[key] = check_int(key, value)
-    if (spec.artifact is not None and spec.artifact[0] == "dkrc") or name == "dkrc-mpc":
+    if (spec.artifact is not None and spec.artifact[0] == "dkrc") or name == "dkrc-local-mpc":
         dkrc_config("faithful", profile, settings.get("lift_dim"), settings.get("transitions"))
     if "steps" in settings:
         (ddpg_config if name == "ddpg" else sb3_config)(profile, settings["steps"])

@@ -78,9 +78,9 @@ def test_without_the_cache_nothing_is_stored_or_reused(evaluations, data_dir):
 
 
 def test_learned_controllers_are_evaluated_per_training_seed(evaluations, tiny_profile):
-    frame, raw = comparison.evaluate_controllers(["el-lqr", "dkrc-mpc"], "tiny", seeds=[0, 1], episodes=1)
-    assert list(zip(frame["controller"], frame["train seed"])) == [("el-lqr", 0), ("dkrc-mpc", 0), ("dkrc-mpc", 1)]
-    assert set(raw) == {("el-lqr", 0), ("dkrc-mpc", 0), ("dkrc-mpc", 1)}
+    frame, raw = comparison.evaluate_controllers(["el-lqr", "dkrc-local-mpc"], "tiny", seeds=[0, 1], episodes=1)
+    assert list(zip(frame["controller"], frame["train seed"])) == [("el-lqr", 0), ("dkrc-local-mpc", 0), ("dkrc-local-mpc", 1)]
+    assert set(raw) == {("el-lqr", 0), ("dkrc-local-mpc", 0), ("dkrc-local-mpc", 1)}
     assert frame.set_index("controller").loc["el-lqr", "train samples"] == 0
     with pytest.raises(ValueError, match=r"unknown controllers: \['nope'\]"):
         comparison.evaluate_controllers(["el-lqr", "nope"], "tiny", episodes=1)

@@ -19,11 +19,11 @@ def _zero_torque(obs):
 
 def test_names_are_the_books():
     assert registry.names() == ["dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc",
-                                "dkrc-state-kept-lqr", "dkrc-mpc", "el-mpc", "el-lqr", "optimal", "ddpg",
+                                "dkrc-state-kept-lqr", "dkrc-local-mpc", "el-mpc", "el-lqr", "optimal", "ddpg",
                                 "sb3-ddpg"]
     learned = {n for n in registry.names() if registry.CONTROLLERS[n].learned}
     assert learned == {"dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc", "dkrc-state-kept-lqr",
-                       "dkrc-mpc", "ddpg", "sb3-ddpg"}
+                       "dkrc-local-mpc", "ddpg", "sb3-ddpg"}
 
 
 def test_load_refuses_unknown_names_profiles_and_bad_seeds():
@@ -71,7 +71,7 @@ def test_el_lqr_is_the_lqr_of_the_theta_zoh():
     assert c.act(envs.state_to_obs(0.01, -0.02))[0] == pytest.approx(-(K[0, 0] * 0.01 - K[0, 1] * 0.02), rel=1e-5)
 
 
-@pytest.mark.parametrize("name", ["el-lqr", "el-mpc", "optimal", "dkrc-mpc"])
+@pytest.mark.parametrize("name", ["el-lqr", "el-mpc", "optimal", "dkrc-local-mpc"])
 def test_working_controllers_balance_where_zero_torque_falls(name, data_dir):
     start = (0.3, 0.0)
     assert not rollouts.rollout(_zero_torque, *start).success  # the test can tell a controller from none
@@ -108,7 +108,7 @@ def test_faithful_controllers_train_their_own_model(tiny_profile, data_dir):
 
 
 def test_dkrc_local_is_built_on_the_profiles_data(tiny_profile):
-    c = registry.load("dkrc-mpc", "tiny", 0)
+    c = registry.load("dkrc-local-mpc", "tiny", 0)
     assert isinstance(c, policies.LocalMPC) and c.cost == "angle" and c.train_samples == 200
     data = registry.local_dkrc_data("tiny", 0)
     from dkrc_lib.control.local import LocalModel

@@ -27,9 +27,9 @@ def _cli(*args, env=None):
 
 @pytest.mark.parametrize("args, message", [
     (["nope", "--seeds", "0"], "unknown controller 'nope'"),
-    (["dkrc-mpc", "--seeds", "0", "--set", "lift_dim=4"], "takes no setting 'lift_dim'"),
-    (["dkrc-mpc", "--seeds", "0", "--set", "bogus=1"], "unknown setting 'bogus'"),
-    (["dkrc-mpc", "--seeds", "0", "--set", "transitions=410"], "multiple of the 20-step episodes"),
+    (["dkrc-local-mpc", "--seeds", "0", "--set", "lift_dim=4"], "takes no setting 'lift_dim'"),
+    (["dkrc-local-mpc", "--seeds", "0", "--set", "bogus=1"], "unknown setting 'bogus'"),
+    (["dkrc-local-mpc", "--seeds", "0", "--set", "transitions=410"], "multiple of the 20-step episodes"),
     (["ddpg", "--seeds", "0", "--set", "steps=0"], "steps must be an integer >= 1"),
     (["ddpg", "--seeds", "0", "--set", "steps=a"], "must be integers"),
     (["ddpg", "--seeds", "-1"], "expected a non-negative integer"),
