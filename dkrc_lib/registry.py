@@ -13,8 +13,11 @@ name                         what it is
 ``dkrc-faithful-lqr``        LQR on the faithful lifted model
 ``dkrc-state-kept-mpc``      DKRC variant: state kept in the lift, 10-step loss; MPC on it
 ``dkrc-state-kept-lqr``      LQR on that state-kept lifted model
-``dkrc-local-mpc``                 DKRC-local, the best DKRC variant: local models refitted along
-                             the plan (LTV MPC), with the environment's angle cost
+``dkrc-mpc``                 DKRC with one global bilinear lifted model (state kept, 20-step
+                             loss), LTV MPC along the previous plan, the environment's angle cost
+``dkrc-linear-mpc``          the same lift and training with a linear model (its ablation)
+``dkrc-local-mpc``           DKRC-local: local models refitted along the plan at run time
+                             (LTV MPC), with the environment's angle cost
 ``el-mpc``                   MPC on the Euler-Lagrange ZOH model as printed (eq. zoh_mat)
 ``el-lqr``                   LQR on the ZOH of the Euler-Lagrange linearisation in (th, thdot)
 ``optimal``                  the true-model optimum, dynamic programming on a grid
@@ -40,7 +43,7 @@ from .config import check_choice, check_int, check_seed
 from .control.local import LocalModel
 from .control.lqr import dlqr
 from .control.optimal import solve_dp
-from .control.policies import AngleLQR, DPController, LiftedLQR, LiftedMPC, LocalMPC, StateMPC
+from .control.policies import AngleLQR, BilinearMPC, DPController, LiftedLQR, LiftedMPC, LocalMPC, StateMPC
 from .learn.transitions import Transitions, collect_transitions
 from .models import theta_zoh
 from .models.costs import STATE_Q, TORQUE_R
@@ -58,6 +61,8 @@ __all__ = [
     "controller_artifacts",
     "dkrc_config",
     "load_dkrc_model",
+    "bilinear_config",
+    "load_bilinear_model",
     "ddpg_config",
     "sb3_config",
     "load_ddpg",
@@ -71,8 +76,11 @@ DKRC_VARIANTS = {
     "state-kept": {"keep_state": True, "pred_steps": 10, "pred_weight": 1.0},
 }
 """Model variants: the paper's method, and the state kept in the lift with a 10-step prediction loss."""
+BILINEAR_VARIANTS = {"bilinear": {}, "linear": {"form": "linear"}}
+"""Global lifted models of dkrc-mpc: bilinear in the input, and its linear ablation."""
 DDPG_VARIANTS = ("paper", "sb3")
 """DDPG policies: the paper's settings (this library's DDPG) and stable-baselines3 with rl-zoo's."""
+_VARIANTS = {"dkrc": tuple(DKRC_VARIANTS), "bilinear": tuple(BILINEAR_VARIANTS), "ddpg": DDPG_VARIANTS}
 
 
 SETTINGS = {
@@ -93,8 +101,8 @@ def artifact_stem(kind: str, variant: str, profile: str | Profile, seed: int, se
 
     ``settings`` are those that change the trained model (see :func:`_trained_settings`).
     """
-    check_choice("artifact kind", kind, ("dkrc", "ddpg"))
-    check_choice(f"{kind} variant", variant, DKRC_VARIANTS if kind == "dkrc" else DDPG_VARIANTS)
+    check_choice("artifact kind", kind, _VARIANTS)
+    check_choice(f"{kind} variant", variant, _VARIANTS[kind])
     return artifacts_dir(get_profile(profile).name) / f"{kind}-{variant}{_tag(settings or {})}-seed{check_seed(seed)}"
 
 
@@ -103,8 +111,8 @@ def _trained_settings(kind: str, variant: str, profile: str | Profile, settings:
 
     A setting equal to the default shares the default's artifact; the MPC horizon never enters.
     """
-    if kind == "dkrc":
-        default = dkrc_config(variant, profile)
+    if kind in ("dkrc", "bilinear"):
+        default = (dkrc_config if kind == "dkrc" else bilinear_config)(variant, profile)
         defaults = {"lift_dim": default.lift_dim, "transitions": default.n_transitions}
     else:
         defaults = {"steps": (ddpg_config if variant == "paper" else sb3_config)(profile).total_steps}
@@ -163,6 +171,35 @@ def load_dkrc_model(variant: str, profile: str | Profile = "paper", seed: int = 
                           lambda: train_dkrc(cfg, seed=seed, progress=progress))
 
 
+def bilinear_config(variant: str, profile: str | Profile, lift_dim: int | None = None,
+                    transitions: int | None = None):
+    """The configuration of dkrc-mpc's bilinear lifted model (or its linear ablation) at a profile's scale."""
+    from .learn.bilinear import BilinearConfig
+
+    scale = get_profile(profile)
+    extra = dict(BILINEAR_VARIANTS[check_choice("bilinear variant", variant, BILINEAR_VARIANTS)])
+    if lift_dim is not None:
+        extra["lift_dim"] = check_int("lift_dim", lift_dim)
+    cfg = BilinearConfig(n_transitions=scale.dkrc_transitions if transitions is None else check_int("transitions", transitions),
+                         steps=scale.bilinear_steps, **extra)
+    if cfg.n_transitions % cfg.episode_steps:
+        raise ValueError(f"transitions must be a multiple of the {cfg.episode_steps}-step episodes, "
+                         f"got {cfg.n_transitions}")
+    return cfg
+
+
+def load_bilinear_model(variant: str = "bilinear", profile: str | Profile = "paper", seed: int = 0,
+                        progress: bool = False, settings: dict | None = None):
+    """The trained bilinear lifted model of dkrc-mpc (trained and saved first if there is none)."""
+    from .learn.bilinear import BilinearModel, train_bilinear
+
+    trained = _trained_settings("bilinear", variant, profile, settings)
+    cfg = bilinear_config(variant, profile, **trained)
+    stem = artifact_stem("bilinear", variant, profile, seed, trained)
+    return _load_or_train(stem, lambda st: BilinearModel.load(st, cfg=cfg, seed=seed),
+                          lambda: train_bilinear(cfg, seed=seed, progress=progress))
+
+
 def ddpg_config(profile: str | Profile, steps: int | None = None):
     """The paper's DDPG settings at a profile's scale (``learning_starts`` at most half the steps)."""
     from .learn.ddpg import DDPGConfig
@@ -197,7 +234,7 @@ def load_ddpg(variant: str, profile: str | Profile = "paper", seed: int = 0, pro
 
 def _train_one(args):
     kind, variant, profile, seed = args
-    (load_dkrc_model if kind == "dkrc" else load_ddpg)(variant, profile, seed)
+    {"dkrc": load_dkrc_model, "bilinear": load_bilinear_model, "ddpg": load_ddpg}[kind](variant, profile, seed)
     return seed
 
 
@@ -294,6 +331,12 @@ CONTROLLERS: dict[str, Spec] = {
     "dkrc-state-kept-lqr": Spec("DKRC, state kept in the lift, 10-step loss; LQR on that lifted model",
                                 lambda P, s, o: LiftedLQR(load_dkrc_model("state-kept", P, s, settings=o)),
                                 True, ("dkrc", "state-kept"), _DKRC_LIFTED),
+    "dkrc-mpc": Spec("DKRC with one global bilinear lifted model: LTV MPC along the previous plan, angle cost",
+                     lambda P, s, o: BilinearMPC(load_bilinear_model("bilinear", P, s, settings=o), **_horizon(o)),
+                     True, ("bilinear", "bilinear"), (*_DKRC_LIFTED, "horizon")),
+    "dkrc-linear-mpc": Spec("dkrc-mpc's lift and training with a linear lifted model (its ablation)",
+                            lambda P, s, o: BilinearMPC(load_bilinear_model("linear", P, s, settings=o), **_horizon(o)),
+                            True, ("bilinear", "linear"), (*_DKRC_LIFTED, "horizon")),
     "dkrc-local-mpc": Spec("DKRC-local: local least-squares models refitted along the plan, angle cost (best variant)",
                      _build_dkrc_local, True, None, ("transitions", "horizon")),
     "el-mpc": Spec("MPC on the Euler-Lagrange ZOH model as the paper prints it (eq. zoh_mat)",
@@ -335,7 +378,7 @@ def check_settings(name: str, settings: dict | None, profile: str | Profile = "p
             takes = ", ".join(spec.settings) or "none"
             raise ValueError(f"controller {name} takes no setting {key!r}; it takes: {takes}")
         settings[key] = check_int(key, value)
-    if (spec.artifact is not None and spec.artifact[0] == "dkrc") or name == "dkrc-local-mpc":
+    if (spec.artifact is not None and spec.artifact[0] in ("dkrc", "bilinear")) or name == "dkrc-local-mpc":
         dkrc_config("faithful", profile, settings.get("lift_dim"), settings.get("transitions"))
     if "steps" in settings:
         (ddpg_config if name == "ddpg" else sb3_config)(profile, settings["steps"])

@@ -80,7 +80,9 @@ def test_time_varying_stage_cost_replaces_the_fixed_one():
 def test_mpc_is_dpp_and_refuses_bad_input():
     A, B = _double_integrator()
     c = mpc.MPC(A, B, np.eye(2), np.eye(2), 0.01, horizon=5)
-    assert c.problem.is_dpp()
+    assert mpc.MPC(A, B, np.eye(2), np.eye(2), 0.01, horizon=5, backend="cvxpy").problem.is_dpp()
+    with pytest.raises(ValueError, match="unknown backend 'gurobi'"):
+        mpc.MPC(A, B, np.eye(2), np.eye(2), 0.01, horizon=5, backend="gurobi")
     for horizon in (0, -3, 2.5, True):
         with pytest.raises(ValueError, match="horizon"):
             mpc.MPC(A, B, np.eye(2), np.eye(2), 0.01, horizon=horizon)
@@ -109,15 +111,16 @@ def test_unstabilisable_model_falls_back_to_the_doubled_terminal_weight():
     assert mpc.MPC(A, B, np.eye(2), np.eye(2), 0.001, horizon=5, terminal="none").P.sum() == 0
 
 
-def _failing_solve(*args, **kwargs):
-    raise cp.error.SolverError("forced failure")
+def _fail(monkeypatch, c):
+    monkeypatch.setattr(c, "_solve_qp", lambda G, f, lti: (None, 0.0))
 
 
-def test_solver_failure_without_a_plan_gives_zero_torque(monkeypatch):
+@pytest.mark.parametrize("backend", mpc.BACKENDS)
+def test_solver_failure_without_a_plan_gives_zero_torque(monkeypatch, backend):
     A, B = _double_integrator()
-    c = mpc.MPC(A, B, np.eye(2), np.eye(2), 0.01, horizon=5)
-    monkeypatch.setattr(c.problem, "solve", _failing_solve)
-    assert c.solve(np.array([1.0, 0.0])) == 0.0
+    c = mpc.MPC(A, B, np.eye(2), np.eye(2), 0.01, horizon=5, backend=backend)
+    _fail(monkeypatch, c)
+    assert c.solve(np.array([1.0, 0.0])).tolist() == [0.0]
     assert c.fallbacks == 1 and c.solves == 1 and c.plan_u is None and c.plan_z is None
 
 
@@ -126,11 +129,12 @@ def test_solver_failure_uses_the_shifted_previous_plan(monkeypatch):
     c = mpc.MPC(A, B, np.eye(2), np.eye(2), 0.01, horizon=5)
     c.solve(np.array([1.0, 0.0]))
     plan = c.plan_u.copy()
+    assert plan.shape == (5, 1)
     assert c.fallbacks == 0 and np.all(np.abs(plan[1:]) > 1e-6)  # a plan whose torques are not zero
-    monkeypatch.setattr(c.problem, "solve", _failing_solve)
+    _fail(monkeypatch, c)
     u = c.solve(np.array([0.9, -0.1]))
     assert u == plan[1]  # the previous plan's second torque, now its first
-    np.testing.assert_array_equal(c.plan_u, np.append(plan[1:], 0.0))
+    np.testing.assert_array_equal(c.plan_u, np.vstack([plan[1:], [[0.0]]]))
     assert c.fallbacks == 1 and c.solves == 2 and c.plan_z is None
     assert c.solve(np.array([0.8, -0.1])) == plan[2]  # and again, one step further
     assert c.fallbacks == 2
@@ -139,12 +143,51 @@ def test_solver_failure_uses_the_shifted_previous_plan(monkeypatch):
 
 
 def test_a_non_optimal_status_falls_back_too(monkeypatch):
+    import cvxpy as cp
+
     A, B = _double_integrator()
-    c = mpc.MPC(A, B, np.eye(2), np.eye(2), 0.01, horizon=5)
+    c = mpc.MPC(A, B, np.eye(2), np.eye(2), 0.01, horizon=5, backend="cvxpy")
     c.solve(np.array([1.0, 0.0]))
     plan = c.plan_u.copy()
     monkeypatch.setattr(type(c.problem), "status", property(lambda self: cp.INFEASIBLE))
     assert c.solve(np.array([1.0, 0.0])) == plan[1] and c.fallbacks == 1
+
+
+def _random_ltv(rng, n, m, H):
+    As = np.eye(n)[None] + 0.15 * rng.standard_normal((H, n, n))
+    Bs = rng.standard_normal((H, n, m))
+    cs = 0.1 * rng.standard_normal((H, n))
+    return As, Bs, cs
+
+
+@pytest.mark.parametrize("m", [1, 2])
+def test_osqp_path_gives_the_plan_of_the_cvxpy_reference(m):
+    """The fast path (OSQP set up once, values updated) and cvxpy + Clarabel solve the same QP:
+    saturated and unsaturated plans, LTI and time-varying, a stage cost of its own."""
+    rng = np.random.default_rng(3)
+    n, H = 4, 12
+    A, B = np.eye(n) + 0.1 * rng.standard_normal((n, n)), rng.standard_normal((n, m))
+    Cz = rng.standard_normal((2, n))
+    kw = dict(horizon=H, umax=[0.5, 1.0][:m] if m == 2 else 0.5)
+    fast = mpc.MPC(A, B, Cz, np.eye(2), 0.01, backend="osqp", **kw)
+    ref = mpc.MPC(A, B, Cz, np.eye(2), 0.01, backend="cvxpy", **kw)
+    saturated = 0
+    for trial in range(12):
+        z0 = rng.standard_normal(n) * (0.05 if trial % 3 == 0 else 3.0)
+        if trial % 2:
+            args = _random_ltv(rng, n, m, H)
+            Ws = np.repeat(np.eye(2)[None], H, 0) * rng.uniform(0.5, 2.0, (H, 1, 1))
+            stage = (Ws, rng.standard_normal((H, 2)))
+            u_fast, u_ref = fast.solve_ltv(z0, *args, stage), ref.solve_ltv(z0, *args, stage)
+        else:
+            u_fast, u_ref = fast.solve(z0), ref.solve(z0)
+        assert u_fast.shape == (m,)
+        np.testing.assert_allclose(fast.plan_u, ref.plan_u, atol=2e-4)
+        np.testing.assert_allclose(fast.plan_z, ref.plan_z, atol=2e-3 * (1 + np.abs(ref.plan_z).max()))
+        assert np.all(np.abs(fast.plan_u) <= fast.umax + 1e-12)
+        saturated += bool(np.any(np.isclose(np.abs(ref.plan_u), ref.umax, atol=1e-6)))
+    assert fast.fallbacks == ref.fallbacks == 0
+    assert 0 < fast.qp_solves < fast.solves and saturated >= 4  # both kinds of plans were tested
 
 
 def test_dlqr_matches_the_riccati_equation():

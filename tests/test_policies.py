@@ -81,12 +81,15 @@ def test_lifted_mpc_at_the_books_horizon_moves_like_the_lqr():
 def test_el_mpc_first_move_is_its_qps_optimum():
     from dkrc_lib.book import paper
 
-    policy = policies.StateMPC(paper.matrix("A_d"), paper.matrix("B_d"))
+    A, B = paper.matrix("A_d"), paper.matrix("B_d")
+    policy = policies.StateMPC(A, B)
+    # the same QP, solved by an interior-point method (the badly conditioned case of mpc's docstring)
+    reference = mpc.MPC(A, B, np.eye(3), OBS_Q, float(TORQUE_R[0, 0]), policies.MPC_HORIZON, backend="cvxpy")
     for th in (0.1, 0.2):
         policy.reset()
-        u = policy.act(envs.state_to_obs(th, 0.0))[0]
-        policy.mpc.problem.solve(solver="CLARABEL")  # the same QP, solved by an interior-point method
-        assert u == pytest.approx(policy.mpc.U.value[0], abs=1e-2), th
+        obs = envs.state_to_obs(th, 0.0)
+        u = policy.act(obs)[0]
+        assert u == pytest.approx(reference.solve(obs - X_STAR)[0], abs=1e-3), th  # Clarabel stops just inside the bound
 
 
 def test_lifted_mpc_plans_from_the_lifted_state_and_decodes_the_plan():

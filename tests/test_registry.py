@@ -19,11 +19,11 @@ def _zero_torque(obs):
 
 def test_names_are_the_books():
     assert registry.names() == ["dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc",
-                                "dkrc-state-kept-lqr", "dkrc-local-mpc", "el-mpc", "el-lqr", "optimal", "ddpg",
-                                "sb3-ddpg"]
+                                "dkrc-state-kept-lqr", "dkrc-mpc", "dkrc-linear-mpc", "dkrc-local-mpc", "el-mpc",
+                                "el-lqr", "optimal", "ddpg", "sb3-ddpg"]
     learned = {n for n in registry.names() if registry.CONTROLLERS[n].learned}
     assert learned == {"dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc", "dkrc-state-kept-lqr",
-                       "dkrc-local-mpc", "ddpg", "sb3-ddpg"}
+                       "dkrc-mpc", "dkrc-linear-mpc", "dkrc-local-mpc", "ddpg", "sb3-ddpg"}
 
 
 def test_load_refuses_unknown_names_profiles_and_bad_seeds():

@@ -43,10 +43,12 @@ def test_collection_refuses_bad_arguments():
 
 
 def test_transitions_refuse_inconsistent_shapes():
-    with pytest.raises(ValueError, match=r"obs must be \(E, T\+1, 3\) and u \(E, T, 1\)"):
+    with pytest.raises(ValueError, match=r"obs must be \(E, T\+1, d\) and u \(E, T, m\)"):
         Transitions(np.zeros((2, 5, 3)), np.zeros((2, 5, 1)))
-    with pytest.raises(ValueError, match=r"obs must be \(E, T\+1, 3\)"):
-        Transitions(np.zeros((2, 5, 2)), np.zeros((2, 4, 1)))
+    with pytest.raises(ValueError, match=r"obs must be \(E, T\+1, d\)"):
+        Transitions(np.zeros((2, 5, 3)), np.zeros((3, 4, 1)))  # episodes do not match
+    lander_like = Transitions(np.zeros((2, 5, 8)), np.zeros((2, 4, 2)))  # any d and m
+    assert [a.shape for a in lander_like.pairs()] == [(8, 8), (8, 2), (8, 8)]
 
 
 def test_pairs_flatten_the_episodes_in_order():

@@ -31,6 +31,8 @@ class Profile(Config):
     """Transitions of training data for DKRC (the paper's K)."""
     dkrc_epochs: int
     """DKRC training epochs (the paper: 70)."""
+    bilinear_steps: int
+    """Gradient steps of the bilinear lifted model of ``dkrc-mpc``."""
     ddpg_steps: int
     """DDPG environment steps (the paper: 5e4)."""
     sb3_steps: int
@@ -57,7 +59,7 @@ class Profile(Config):
     """Steps of one game (Gymnasium's time limit)."""
 
     def __post_init__(self):
-        for name in ("n_eval_episodes", "n_train_seeds", "dkrc_transitions", "dkrc_epochs", "ddpg_steps",
+        for name in ("n_eval_episodes", "n_train_seeds", "dkrc_transitions", "dkrc_epochs", "bilinear_steps", "ddpg_steps",
                      "sb3_steps", "n_ablation_episodes", "deployment_games", "test_episodes", "angle_step_deg",
                      "episode_steps"):
             check_int(name, getattr(self, name))
@@ -80,6 +82,7 @@ PROFILES: dict[str, Profile] = {
         n_train_seeds=1,
         dkrc_transitions=400,
         dkrc_epochs=3,
+        bilinear_steps=60,
         ddpg_steps=600,
         sb3_steps=600,
         dp_grid=(61, 41),
@@ -97,6 +100,7 @@ PROFILES: dict[str, Profile] = {
         n_train_seeds=5,
         dkrc_transitions=2000,
         dkrc_epochs=70,
+        bilinear_steps=3000,
         ddpg_steps=50_000,
         sb3_steps=20_000,
         dp_grid=(301, 201),

@@ -1,46 +1,84 @@
-"""Model predictive control of a (lifted) linear model with cvxpy.
+"""Model predictive control of a (lifted) linear or time-varying affine model, box-bounded inputs.
 
 The plan minimises
 
 .. math::
-    J = \\sum_{k=0}^{H-1} \\left( (C z_k)^\\top Q (C z_k) + R u_k^2 \\right) + z_H^\\top P z_H,
-    \\quad z_{k+1} = A_k z_k + B_k u_k + c_k, \\quad |u_k| \\le u_{max},
+    J = \\sum_{k=1}^{H-1} \\left( y_k^\\top W_k y_k + q_k^\\top y_k \\right) + z_H^\\top P z_H
+        + \\sum_{k=0}^{H-1} u_k^\\top R u_k,
+    \\quad y_k = C z_k, \\quad z_{k+1} = A_k z_k + B_k u_k + c_k, \\quad |u_k| \\le u_{max},
 
-For a linear model ``A_k = A``, ``B_k = B``, ``c_k = 0``; a time-varying affine
-model (local models refitted along the plan, :mod:`dkrc_lib.local`) is passed to
-:meth:`MPC.solve_ltv`.
+with ``W_k = Q`` and ``q_k = 0`` by default (the cost of ``y_0`` is a constant). For a linear
+model ``A_k = A``, ``B_k = B``, ``c_k = 0``; a time-varying affine model (local models
+refitted along the plan, :mod:`dkrc_lib.control.local`, or a bilinear lifted model
+linearised along the previous plan, :mod:`dkrc_lib.learn.bilinear`) is passed to
+:meth:`MPC.solve_ltv`, optionally with a time-varying stage cost ``(W_k, q_k)``.
 
-The states are eliminated (the "condensed" form, :math:`Z = \\Phi z_0 + \\Gamma U + \\gamma`),
-which leaves a QP in the H torques only,
-``minimise ||L U||^2 + f^T U  s.t. |U| <= umax``. It is built once in cvxpy with
-``L`` and ``f`` as Parameters (DPP), so a control step only sets ``Parameter.value``
-and re-solves it with Clarabel, an interior-point solver.
+The states are eliminated (the "condensed" form): with the sensitivities
+:math:`z_k = s_k + T_k U` accumulated step by step, ``J = U^T G U + f^T U + const``,
+a QP in the ``H m`` inputs only, with box bounds. It is solved in one of two ways,
+which give the same plan (``tests/test_mpc.py``):
 
-Clarabel, not OSQP: with the pendulum's unstable mode the condensed Hessian is badly
-conditioned at the book's horizon (condition number about 1e6 at H = 30), and OSQP
-(first-order ADMM) at cvxpy's default tolerances then stops far from the optimum
-while reporting success (a first torque of -1.36 where the optimum is -2.00, tested
-in ``tests/test_policies.py``); an interior-point method solves it to optimality in
-about ten iterations.
+``"osqp"`` (the default, the fast path)
+    When the unconstrained minimiser ``-G^{-1} f / 2`` is within the bounds it is the
+    solution (one Cholesky solve). Otherwise OSQP is called directly, set up once with
+    the sparsity pattern of ``G``; each step only updates its values, the linear term
+    and the warm start (the previous plan shifted by one step), and OSQP's polishing
+    step solves the equality-constrained QP of its active set exactly. Without
+    polishing, OSQP (first-order ADMM) stops far from the optimum on these badly
+    conditioned problems (condition number about 1e6 at H = 30 for the pendulum's
+    unstable mode) while reporting success.
+``"cvxpy"`` (the reference formulation)
+    The same QP as a cvxpy problem, ``minimise ||L U||^2 + f^T U  s.t. |U| <= umax``
+    with ``L`` (``G = L^T L``) and ``f`` as Parameters (DPP), solved by Clarabel, an
+    interior-point method.
 
-The terminal weight P comes from the discrete Riccati equation of (A, B) when it
-has a stabilising solution, else it is 2 C^T Q C (the authors' choice).
+The terminal weight P comes from the discrete Riccati equation of (A, B) with the
+stage weight ``C^T Q C`` (the LQR's value at the goal) when it has a stabilising
+solution, else it is ``2 C^T Q C`` (the authors' choice).
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
+import sys
 import time
 import warnings
 
-import cvxpy as cp
 import numpy as np
 
 from ..config import check_choice, check_int, check_positive
 from .lqr import dlqr
 
-__all__ = ["MPC"]
+__all__ = ["MPC", "BACKENDS"]
 
-_OK = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
+BACKENDS = ("osqp", "cvxpy")
+"""How the condensed QP is solved (see the module's documentation)."""
+
+
+_LIBC = ctypes.CDLL(None)
+
+
+@contextlib.contextmanager
+def _quiet_c_stdout():
+    """Silence what C code prints to the process's stdout (OSQP's polishing prints "Polishing not
+    needed" whatever its ``verbose``) for the duration of the block."""
+    try:
+        fd = sys.__stdout__.fileno()
+    except (AttributeError, OSError, ValueError):  # no real stdout: nothing to silence
+        yield
+        return
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        yield
+    finally:
+        _LIBC.fflush(None)
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)
 
 
 class MPC:
@@ -49,39 +87,54 @@ class MPC:
     Parameters
     ----------
     A, B
-        Model matrices, (n, n) and (n, 1).
+        Model matrices, (n, n) and (n, m).
     Cz, Q
-        Output map and its weight: the stage cost on z is ``(Cz z)^T Q (Cz z)``.
+        Output map (p, n) and its weight (p, p): the stage cost is ``(Cz z)^T Q (Cz z)``.
     R
-        Torque weight (a positive scalar).
+        Input weight: a positive scalar, or m positive weights (a diagonal).
     horizon
         Planning steps, a positive integer.
+    umax
+        Bound on each input, a positive scalar or m of them.
     terminal
         ``"riccati"`` (falls back to ``"double"`` when the Riccati equation has no
         stabilising solution), ``"double"`` (2 Cz^T Q Cz) or ``"none"``.
+    backend
+        ``"osqp"`` or ``"cvxpy"`` (:data:`BACKENDS`).
     """
 
-    def __init__(self, A, B, Cz, Q, R, horizon: int, umax: float = 2.0,
-                 terminal: str = "riccati", solver: str = "CLARABEL"):
+    def __init__(self, A, B, Cz, Q, R, horizon: int, umax=2.0, terminal: str = "riccati",
+                 backend: str = "osqp"):
         horizon = check_int("horizon", horizon)
         check_choice("terminal", terminal, ("riccati", "double", "none"))
-        check_positive("umax", umax)
-        check_positive("R", float(np.asarray(R).reshape(-1)[0]))
+        self.backend = check_choice("backend", backend, BACKENDS)
         A, B, Cz, Q = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (A, B, Cz, Q))
         n = A.shape[0]
-        if A.shape != (n, n) or B.shape != (n, 1) or Cz.shape[1] != n or Q.shape != (Cz.shape[0],) * 2:
+        m = B.shape[1] if B.ndim == 2 else 0
+        if A.shape != (n, n) or B.shape != (n, m) or m < 1 or Cz.shape[1] != n or Q.shape != (Cz.shape[0],) * 2:
             raise ValueError(f"shapes do not fit: A {A.shape}, B {B.shape}, Cz {Cz.shape}, Q {Q.shape}")
         if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
             raise ValueError("model matrices must be finite")
-        self.n, self.A, self.B = n, A, B
-        self.R, self.horizon, self.umax = float(np.asarray(R).reshape(-1)[0]), int(horizon), float(umax)
-        self.solver = solver
+        R = np.broadcast_to(np.asarray(R, dtype=float).reshape(-1), (m,)).copy() \
+            if np.size(R) in (1, m) else None
+        if R is None:
+            raise ValueError(f"R must be a scalar or {m} weights")
+        for r in R:
+            check_positive("R", float(r))
+        umax = np.asarray(umax, dtype=float).reshape(-1)
+        if umax.size not in (1, m):
+            raise ValueError(f"umax must be a scalar or {m} bounds")
+        for b in umax:
+            check_positive("umax", float(b))
+        self.n, self.m, self.A, self.B, self.Cz, self.Q = n, m, A, B, Cz, Q
+        self.R, self.horizon = R, int(horizon)
+        self.umax = np.broadcast_to(umax, (m,)).copy()
         self.Qz = Cz.T @ Q @ Cz
         self.terminal = terminal
         P = np.zeros((n, n))
         if terminal == "riccati":
             try:
-                _, P, _ = dlqr(A, B, self.Qz + 1e-8 * np.eye(n), [[self.R]])
+                _, P, _ = dlqr(A, B, self.Qz + 1e-8 * np.eye(n), np.diag(R))
                 if not np.all(np.isfinite(P)):
                     raise ValueError("non-finite Riccati solution")
             except Exception:  # no stabilising solution: the authors' choice instead
@@ -89,20 +142,38 @@ class MPC:
         if self.terminal == "double":
             P = 2 * self.Qz
         self.P = P
-        # block-diagonal state weight over the horizon, terminal block last
-        H = self.horizon
-        self._W = np.zeros(((H + 1) * n, (H + 1) * n))
-        for k in range(H):
-            self._W[k * n:(k + 1) * n, k * n:(k + 1) * n] = self.Qz
-        self._W[H * n:, H * n:] = P
-        self.L = cp.Parameter((H, H), name="L")
-        self.f = cp.Parameter(H, name="f")
-        self.U = cp.Variable(H, name="U")
-        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.L @ self.U) + self.f @ self.U),
-                                  [cp.abs(self.U) <= self.umax])
-        if not self.problem.is_dpp():  # pragma: no cover
-            raise RuntimeError("the MPC problem is not DPP")
-        self._lti = self._condense(np.repeat(A[None], H, 0), np.repeat(B[None], H, 0), np.zeros((H, n)))
+        H, Hm = self.horizon, self.horizon * m
+        self._bound = np.tile(self.umax, H)
+        self._Rbig = np.diag(np.tile(R, H))
+        self._lti = [np.repeat(A[None], H, 0), np.repeat(B[None], H, 0), np.zeros((H, n))]
+        # the LTI QP: G is constant and f = F z0 is linear in z0
+        self._G_lti, self._F_lti = self._condense(np.eye(n), *self._lti)
+        if self.backend == "osqp":
+            import osqp
+            from scipy import sparse
+
+            pattern = sparse.triu(np.ones((Hm, Hm)), format="csc")
+            self._rows, self._cols = pattern.nonzero()
+            order = np.lexsort((self._rows, self._cols))  # CSC order: by column, then row
+            self._rows, self._cols = self._rows[order], self._cols[order]
+            self._osqp = osqp.OSQP()
+            self._osqp.setup(sparse.csc_matrix((2 * self._G_lti[self._rows, self._cols], (self._rows, self._cols)),
+                                               shape=(Hm, Hm)),
+                             np.zeros(Hm), sparse.identity(Hm, format="csc"), -self._bound, self._bound,
+                             verbose=False, polishing=True, polish_refine_iter=5, eps_abs=1e-6, eps_rel=1e-6,
+                             max_iter=20_000)
+            self._status_ok = (osqp.SolverStatus.OSQP_SOLVED,)
+            self._loaded_lti = True
+        else:
+            import cvxpy as cp
+
+            self.L = cp.Parameter((Hm, Hm), name="L")
+            self.f = cp.Parameter(Hm, name="f")
+            self.U = cp.Variable(Hm, name="U")
+            self.problem = cp.Problem(cp.Minimize(cp.sum_squares(self.L @ self.U) + self.f @ self.U),
+                                      [cp.abs(self.U) <= self._bound])
+            if not self.problem.is_dpp():  # pragma: no cover
+                raise RuntimeError("the MPC problem is not DPP")
         self.reset()
 
     def reset(self):
@@ -111,90 +182,140 @@ class MPC:
         self.plan_u: np.ndarray | None = None
         self.fallbacks = 0
         self.solves = 0
+        self.qp_solves = 0
         self.solver_seconds: list[float] = []
         self.total_seconds: list[float] = []
 
-    def _condense(self, As, Bs, cs, W=None):
-        """Phi, Gamma, gamma with stacked Z = Phi z0 + Gamma U + gamma, and the QP's Hessian factor."""
-        W = self._W if W is None else W
-        n, H = self.n, self.horizon
-        Phi = np.zeros(((H + 1) * n, n))
-        Gamma = np.zeros(((H + 1) * n, H))
-        gamma = np.zeros((H + 1) * n)
-        Phi[:n] = np.eye(n)
+    def _condense(self, s, As, Bs, cs, Ws=None, qs=None):
+        """The QP's ``G`` (Hm, Hm) and linear term ``f`` for the free response starting at ``s``.
+
+        ``s`` is z0 (n,), or a matrix (n, r) whose columns are rolled out separately with
+        ``cs = 0``, ``qs = None`` (then f is (Hm, r): the linear map from z0).
+        """
+        m, H = self.m, self.horizon
+        T = np.zeros((self.n, H * m))
+        G = self._Rbig.copy()
+        f = np.zeros((H * m,) + s.shape[1:])
+        Cz = self.Cz
         for k in range(H):
-            rows, prev = slice((k + 1) * n, (k + 2) * n), slice(k * n, (k + 1) * n)
-            Phi[rows] = As[k] @ Phi[prev]
-            Gamma[rows] = As[k] @ Gamma[prev]
-            Gamma[rows, k] = Bs[k][:, 0]
-            gamma[rows] = As[k] @ gamma[prev] + cs[k]
-        Hess = Gamma.T @ W @ Gamma + self.R * np.eye(H)
-        L = np.linalg.cholesky(0.5 * (Hess + Hess.T)).T
-        return Phi, Gamma, gamma, L
+            if k:
+                Y, y = Cz @ T, Cz @ s
+                WY = (self.Q if Ws is None else Ws[k]) @ Y
+                G += Y.T @ WY
+                f += 2 * (WY.T @ y)
+                if qs is not None:
+                    f += Y.T @ qs[k]
+            T = As[k] @ T
+            T[:, k * m:(k + 1) * m] += Bs[k]
+            s = As[k] @ s + (cs[k] if s.ndim == 1 else 0.0)
+        PT = self.P @ T
+        G += T.T @ PT
+        f += 2 * (PT.T @ s)
+        return 0.5 * (G + G.T), f
 
-    def solve(self, z0) -> float:
-        """Plan from ``z0`` with the model (A, B) and return the first torque.
+    def solve(self, z0) -> np.ndarray:
+        """Plan from ``z0`` with the model (A, B) and return the first input, shape (m,).
 
-        The plan is kept in ``plan_z`` (H+1, n) and ``plan_u`` (H,). If the solver
+        The plan is kept in ``plan_z`` (H+1, n) and ``plan_u`` (H, m). If the solver
         does not return an optimal solution, the previous plan shifted by one step
-        is used (zero torque when there is none) and ``fallbacks`` counts it.
+        is used (zero input when there is none) and ``fallbacks`` counts it.
         """
         return self.solve_ltv(z0, None, None, None)
 
-    def solve_ltv(self, z0, As, Bs, cs, stage=None) -> float:
+    def solve_ltv(self, z0, As, Bs, cs, stage=None) -> np.ndarray:
         """Plan from ``z0`` with a time-varying affine model ``z_{k+1} = A_k z_k + B_k u_k + c_k``.
 
-        ``As`` (H, n, n), ``Bs`` (H, n, 1), ``cs`` (H, n); all None means the LTI model.
-        ``stage``, if given, is ``(Ws, qs)`` with ``Ws`` (H, n, n) and ``qs`` (H, n): a
-        time-varying stage cost ``z_k^T W_k z_k + q_k^T z_k`` replacing ``(C z_k)^T Q (C z_k)``.
+        ``As`` (H, n, n), ``Bs`` (H, n, m), ``cs`` (H, n); all None means the LTI model.
+        ``stage``, if given, is ``(Ws, qs)`` with ``Ws`` (H, p, p) and ``qs`` (H, p): a
+        time-varying stage cost ``y_k^T W_k y_k + q_k^T y_k`` on the outputs ``y = Cz z``,
+        replacing ``y^T Q y``.
         """
         start = time.perf_counter()
         z0 = np.asarray(z0, dtype=float).reshape(-1)
         if z0.shape != (self.n,) or not np.all(np.isfinite(z0)):
             raise ValueError(f"z0 must be a finite vector of length {self.n}")
-        W, q = self._W, None
+        H, n, m = self.horizon, self.n, self.m
         if As is None:
             if stage is not None:
                 raise ValueError("a time-varying stage cost needs a time-varying model")
-            Phi, Gamma, gamma, L = self._lti
+            model = self._lti
+            G, f = self._G_lti, self._F_lti @ z0
         else:
             As, Bs, cs = np.asarray(As, float), np.asarray(Bs, float), np.asarray(cs, float)
-            if As.shape != (self.horizon, self.n, self.n) or Bs.shape != (self.horizon, self.n, 1) \
-                    or cs.shape != (self.horizon, self.n):
-                raise ValueError("As, Bs, cs must have shapes (H, n, n), (H, n, 1), (H, n)")
-            W, q = self._W, None
+            if As.shape != (H, n, n) or Bs.shape != (H, n, m) or cs.shape != (H, n):
+                raise ValueError(f"As, Bs, cs must have shapes (H, n, n), (H, n, m), (H, n) = {(H, n, n)}, {(H, n, m)}, {(H, n)}")
+            Ws = qs = None
             if stage is not None:
                 Ws, qs = (np.asarray(a, float) for a in stage)
-                if Ws.shape != (self.horizon, self.n, self.n) or qs.shape != (self.horizon, self.n):
-                    raise ValueError("stage must be (Ws, qs) of shapes (H, n, n), (H, n)")
-                W = self._W.copy()
-                for k in range(self.horizon):
-                    W[k * self.n:(k + 1) * self.n, k * self.n:(k + 1) * self.n] = Ws[k]
-                q = np.concatenate([qs.reshape(-1), np.zeros(self.n)])
-            Phi, Gamma, gamma, L = self._condense(As, Bs, cs, W)
-        self.L.value = L
-        self.f.value = 2 * Gamma.T @ W @ (Phi @ z0 + gamma) + (Gamma.T @ q if q is not None else 0.0)
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                self.problem.solve(solver=self.solver, warm_start=True)
-            status = self.problem.status
-        except cp.error.SolverError:
-            status = "solver_error"
-        stats = self.problem.solver_stats
+                p = self.Cz.shape[0]
+                if Ws.shape != (H, p, p) or qs.shape != (H, p):
+                    raise ValueError(f"stage must be (Ws, qs) of shapes (H, p, p), (H, p) = {(H, p, p)}, {(H, p)}")
+            model = (As, Bs, cs)
+            G, f = self._condense(z0, As, Bs, cs, Ws, qs)
+        U, solver_seconds = self._solve_qp(G, f, As is None)
         self.solves += 1
-        if status in _OK and self.U.value is not None:
-            self.plan_u = np.clip(np.asarray(self.U.value).reshape(-1), -self.umax, self.umax)
-            self.plan_z = (Phi @ z0 + Gamma @ self.plan_u + gamma).reshape(self.horizon + 1, self.n)
-            u = float(self.plan_u[0])
+        if U is not None:
+            U = np.clip(U, -self._bound, self._bound)
+            self.plan_u = U.reshape(H, m)
+            self.plan_z = self._roll(z0, *model, self.plan_u)
         else:
             self.fallbacks += 1
             if self.plan_u is not None:
-                self.plan_u = np.append(self.plan_u[1:], 0.0)
-                u = float(self.plan_u[0])
-            else:
-                u = 0.0
+                self.plan_u = np.vstack([self.plan_u[1:], np.zeros((1, m))])
             self.plan_z = None
-        self.solver_seconds.append((stats.solve_time or 0.0) if stats is not None else 0.0)
+        u = self.plan_u[0].copy() if self.plan_u is not None else np.zeros(m)
+        self.solver_seconds.append(solver_seconds)
         self.total_seconds.append(time.perf_counter() - start)
         return u
+
+    @staticmethod
+    def _roll(z0, As, Bs, cs, U) -> np.ndarray:
+        zs = [z0]
+        for k in range(len(U)):
+            zs.append(As[k] @ zs[-1] + Bs[k] @ U[k] + cs[k])
+        return np.array(zs)
+
+    def _warm(self) -> np.ndarray:
+        if self.plan_u is None:
+            return np.zeros(self.horizon * self.m)
+        return np.vstack([self.plan_u[1:], self.plan_u[-1:]]).reshape(-1)
+
+    def _solve_qp(self, G, f, lti: bool):
+        """The minimiser of ``U^T G U + f^T U`` within the bounds (None when the solver fails), and the
+        solver's seconds."""
+        start = time.perf_counter()
+        if self.backend == "osqp":
+            try:
+                U = np.linalg.solve(G, -0.5 * f)
+            except np.linalg.LinAlgError:
+                return None, time.perf_counter() - start
+            if np.all(np.abs(U) <= self._bound * (1 + 1e-9)):
+                return U, time.perf_counter() - start
+            self.qp_solves += 1
+            if lti and self._loaded_lti:
+                self._osqp.update(q=f)
+            else:  # the values of G change; its sparsity pattern (dense upper triangle) does not
+                self._osqp.update(q=f, Px=2 * G[self._rows, self._cols])
+            self._loaded_lti = lti
+            self._osqp.warm_start(x=self._warm())
+            with _quiet_c_stdout():
+                res = self._osqp.solve(raise_error=False)
+            ok = res.info.status_val in self._status_ok and res.x is not None and np.all(np.isfinite(res.x))
+            return (np.asarray(res.x) if ok else None), time.perf_counter() - start
+        import cvxpy as cp
+
+        self.qp_solves += 1
+        try:
+            self.L.value = np.linalg.cholesky(G).T
+        except np.linalg.LinAlgError:
+            return None, time.perf_counter() - start
+        self.f.value = f
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                self.problem.solve(solver="CLARABEL", warm_start=True)
+            status = self.problem.status
+        except cp.error.SolverError:
+            status = "solver_error"
+        ok = status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) and self.U.value is not None
+        return (np.asarray(self.U.value).reshape(-1) if ok else None), time.perf_counter() - start

@@ -10,6 +10,7 @@ policy        acts by
 ============  ==========================================================================
 LiftedMPC     MPC on a DKRC model's global lifted model z' = A z + B u, cost on C_z z
 LiftedLQR     u = -K z(x) with K the LQR of the lifted model
+BilinearMPC   MPC on a bilinear lifted model, linearised along the previous plan (LTV MPC)
 LocalMPC      MPC on local affine models refitted along the previous plan (LTV MPC)
 StateMPC      MPC on a fixed linear model of x - x* in observation coordinates
 AngleLQR      u = -K [theta, thetadot] with a gain from a model in (theta, thetadot)
@@ -32,6 +33,7 @@ __all__ = [
     "Policy",
     "LiftedMPC",
     "LiftedLQR",
+    "BilinearMPC",
     "LocalMPC",
     "StateMPC",
     "AngleLQR",
@@ -76,7 +78,7 @@ class LiftedMPC(Policy):
         self.mpc.reset()
 
     def act(self, obs):
-        return np.array([self.mpc.solve(self.model.lift_obs(_obs(obs)))], dtype=np.float32)
+        return self.mpc.solve(self.model.lift_obs(_obs(obs))).astype(np.float32)
 
     def planned_obs(self) -> np.ndarray | None:
         """The current plan in observation space, through the decoder ((H+1, 3))."""
@@ -107,6 +109,66 @@ class LiftedLQR(Policy):
     def act(self, obs):
         u = -self.K @ self.model.lift_obs(_obs(obs))
         return np.clip(u, -MAX_TORQUE, MAX_TORQUE).astype(np.float32)
+
+
+class BilinearMPC(Policy):
+    """MPC on one global bilinear lifted model (:class:`~dkrc_lib.learn.bilinear.BilinearModel`).
+
+    At each step the previous plan's inputs, shifted by one step (the last one repeated),
+    are rolled out with the model from z(x); the bilinear model linearised along that
+    rollout (:meth:`~dkrc_lib.learn.bilinear.BilinearModel.linearise`) is the time-varying
+    affine model of one convex QP (a real-time iteration). The first step of a game
+    linearises along zero torque. The model is never refitted.
+
+    Parameters
+    ----------
+    cost
+        ``"angle"``: the environment's angle cost made quadratic around the rollout
+        (:func:`~dkrc_lib.models.costs.angle_stage_cost`); ``"obs"``: the quadratic
+        cost on x - x* (``OBS_Q``). The terminal weight is the LQR value of the lifted
+        model at the top in both cases.
+    """
+
+    def __init__(self, model, horizon: int = MPC_HORIZON, cost: str = "angle", backend: str = "osqp"):
+        self.cost = check_choice("cost", cost, ("obs", "angle"))
+        if model.d != 3 or model.m != 1:
+            raise ValueError(f"BilinearMPC is the pendulum's: a model of 3 observations and 1 input, got {model.d}, {model.m}")
+        self.model = model
+        self.horizon = check_int("horizon", horizon)
+        self.mpc = MPC(model.A, model.B, model.C_z, OBS_Q, _R, self.horizon, backend=backend)
+        self.train_samples, self.train_seconds = model.n_samples, model.train_seconds
+
+    def reset(self):
+        self.mpc.reset()
+        self._z0 = None
+
+    def nominal_inputs(self) -> np.ndarray:
+        """The inputs (H, 1) the next QP linearises along: the previous plan shifted, or zeros."""
+        if self.mpc.plan_u is None:
+            return np.zeros((self.horizon, 1))
+        return np.vstack([self.mpc.plan_u[1:], self.mpc.plan_u[-1:]])
+
+    def act(self, obs):
+        z0 = self._z0 = self.model.lift_obs(_obs(obs))
+        u_bar = self.nominal_inputs()
+        z_bar = self.model.rollout(z0, u_bar[:-1])
+        As, Bs, cs = self.model.linearise(z_bar, u_bar)
+        stage = None
+        if self.cost == "angle":
+            stage = angle_stage_cost(self.model.state_of(z_bar))
+        return self.mpc.solve_ltv(z0, As, Bs, cs, stage).astype(np.float32)
+
+    def planned_z(self) -> np.ndarray | None:
+        """The bilinear model's prediction under the planned torques ((H+1, n)); the QP planned
+        with its linearisation, which agrees to first order."""
+        if self.mpc.plan_z is None:
+            return None
+        return self.model.rollout(self._z0, self.mpc.plan_u)
+
+    def planned_obs(self) -> np.ndarray | None:
+        """The current plan in observation space ((H+1, 3)), read off the lifted states."""
+        z = self.planned_z()
+        return None if z is None else unit_circle(self.model.state_of(z))
 
 
 class LocalMPC(Policy):
@@ -151,7 +213,7 @@ class LocalMPC(Policy):
         points = self.linearisation_points(x0)
         As, Bs, cs = self.local.fit(points)
         stage = angle_stage_cost(points) if self.cost == "angle" else None
-        return np.array([self.mpc.solve_ltv(x0 - GOAL_OBS, As, Bs, cs, stage)], dtype=np.float32)
+        return self.mpc.solve_ltv(x0 - GOAL_OBS, As, Bs, cs, stage).astype(np.float32)
 
     def planned_obs(self) -> np.ndarray | None:
         """The current plan in observation space ((H+1, 3))."""
@@ -168,7 +230,7 @@ class StateMPC(Policy):
         self.mpc.reset()
 
     def act(self, obs):
-        return np.array([self.mpc.solve(_obs(obs) - GOAL_OBS)], dtype=np.float32)
+        return self.mpc.solve(_obs(obs) - GOAL_OBS).astype(np.float32)
 
 
 class AngleLQR(Policy):

@@ -21,7 +21,8 @@ _SPLIT_SALT = 0x5B117
 
 @dataclass
 class Transitions:
-    """Episodes of the pendulum: observations ``obs[e, t]`` (E, T+1, 3) and torques ``u[e, t]`` (E, T, 1)."""
+    """Episodes of a system: observations ``obs[e, t]`` (E, T+1, d) and inputs ``u[e, t]`` (E, T, m);
+    for the pendulum d = 3 and m = 1."""
 
     obs: np.ndarray
     u: np.ndarray
@@ -29,9 +30,9 @@ class Transitions:
     def __post_init__(self):
         self.obs = np.asarray(self.obs, dtype=float)
         self.u = np.asarray(self.u, dtype=float)
-        if self.obs.ndim != 3 or self.obs.shape[2] != 3 or self.u.ndim != 3 \
-                or self.u.shape != (self.obs.shape[0], self.obs.shape[1] - 1, 1):
-            raise ValueError(f"obs must be (E, T+1, 3) and u (E, T, 1), got {self.obs.shape} and {self.u.shape}")
+        if self.obs.ndim != 3 or self.u.ndim != 3 or self.u.shape[:2] != (self.obs.shape[0], self.obs.shape[1] - 1) \
+                or min(self.obs.shape[2], self.u.shape[2], self.u.shape[1]) < 1:
+            raise ValueError(f"obs must be (E, T+1, d) and u (E, T, m), got {self.obs.shape} and {self.u.shape}")
 
     @property
     def n(self) -> int:
@@ -40,9 +41,8 @@ class Transitions:
 
     def pairs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """All transitions as flat arrays ``(x_t, u_t, x_{t+1})``."""
-        x0 = self.obs[:, :-1].reshape(-1, 3)
-        x1 = self.obs[:, 1:].reshape(-1, 3)
-        return x0, self.u.reshape(-1, 1), x1
+        d, m = self.obs.shape[2], self.u.shape[2]
+        return self.obs[:, :-1].reshape(-1, d), self.u.reshape(-1, m), self.obs[:, 1:].reshape(-1, d)
 
     def split(self, val_fraction: float, seed: int) -> tuple["Transitions", "Transitions"]:
         """Split by whole episodes (no leakage between training and validation)."""
