@@ -14,12 +14,20 @@ parse:
     - dollarmath
     - colon_fence
 
+# The references of every chapter (sphinxcontrib-bibtex); the list is the page "References".
+bibtex_bibfiles:
+  - references.bib
+
 sphinx:
   extra_extensions:
     - sphinx-mathjax-offline
   local_extensions:
     unique_scripts: _ext/
+    figure_alt: _ext/
   config:
+    bibtex_reference_style: author_year
+    # sources are published as they are (a chapter's .ipynb), for the download button
+    html_sourcelink_suffix: ""
     nb_merge_streams: true
     html_show_copyright: false
     html_context:
@@ -27,7 +35,7 @@ sphinx:
     numfig: true
     suppress_warnings: ["mystnb.unknown_mime_type"]
     html_theme_options:
-      use_download_button: false
+      use_download_button: true  # each page offers its notebook (.ipynb) or source
       use_fullscreen_button: false
       use_repository_button: false
       use_issues_button: false

@@ -9,3 +9,6 @@ chapters:
   - file: chapters/06_robustness
   - file: chapters/08_sample_efficiency
   - file: chapters/99_report
+    sections:
+      - file: status
+      - file: bibliography

@@ -23,7 +23,9 @@ a higher one):
     ``policies`` (every controller as a policy).
 ``book``
     the book's machinery: ``profiles``, ``paths``, ``paper`` (transcribed values and claims),
-    ``ledger``, ``parameters``, ``pipeline`` (papermill, then Jupyter Book), ``plots``.
+    ``ledger``, ``parameters``, ``pipeline`` (papermill, then Jupyter Book, and the execution-status
+    page), ``plots``, ``animation`` (games played in the page), ``pages`` (what a page shows: the
+    parameters it ran with, rounded tables, the report's ledger).
 ``registry``, ``comparison``, ``sweep``
     controllers by name, trained or loaded; every controller on the same games; sweeps over
     seeds and settings, serially or on Ray.

@@ -1,6 +1,7 @@
 """Open the pages of a built book in headless Chromium (selenium + Debian's chromedriver) and report
 what a reader's browser would show wrong: console errors, math MathJax did not render, images that
-did not load, internal links that lead nowhere."""
+did not load or whose alt text is a file name or hash, internal links that lead nowhere, a ledger
+table wider than the page (at 1280 px), and animations that are missing or show no frame."""
 
 from __future__ import annotations
 
@@ -53,6 +54,11 @@ const report = () => done({
   brokenImages: [...document.images].filter(i => !(i.complete && i.naturalWidth > 0))
                 .map(i => i.getAttribute('src')),
   links: [...document.querySelectorAll('a[href]')].map(a => a.href),
+  alts: [...document.images].map(i => [i.getAttribute('src') || '', i.getAttribute('alt')]),
+  animations: [...document.querySelectorAll('div.animation img')].filter(i => i.complete && i.naturalWidth > 0).length,
+  overflowing: [...document.querySelectorAll('table.ledger')].filter(t =>
+    t.getBoundingClientRect().right > document.documentElement.clientWidth + 1
+    || t.scrollWidth > t.parentElement.clientWidth + 1).length,
 });
 if (document.querySelector('.math') && window.MathJax && MathJax.startup && MathJax.startup.promise) {
   MathJax.startup.promise.then(report, report);
@@ -68,8 +74,17 @@ def _ids(path: Path, cache: dict) -> set[str]:
     return cache[path]
 
 
-def check_page(driver, page: Path, html_dir: Path, id_cache: dict) -> list[str]:
-    """The problems a reader would meet on ``page`` (empty when there are none)."""
+_HASHY = re.compile(r"^(?:[0-9a-f]{16,}|.*\.(?:png|jpe?g|gif|svg))$", re.I)
+
+
+def bad_alt(alt: str | None) -> bool:
+    """Whether an image's alt text tells a reader nothing: missing, or a file name or hash."""
+    return alt is None or _HASHY.match(alt.strip()) is not None
+
+
+def check_page(driver, page: Path, html_dir: Path, id_cache: dict, animated: bool = False) -> list[str]:
+    """The problems a reader would meet on ``page`` (empty when there are none); ``animated`` pages
+    must show at least one animation (a matplotlib player whose image loaded)."""
     driver.get_log("browser")  # forget the previous page's messages
     driver.get(page.as_uri())
     found = driver.execute_async_script(_MATH_DONE)
@@ -77,6 +92,12 @@ def check_page(driver, page: Path, html_dir: Path, id_cache: dict) -> list[str]:
                 if entry["level"] == "SEVERE"]
     problems += [f"math not rendered: {text!r}" for text in found["unrendered"]]
     problems += [f"image not loaded: {src}" for src in found["brokenImages"]]
+    problems += [f"image without a useful alt text: {src[:80]} (alt={alt!r})" for src, alt in found["alts"]
+                 if bad_alt(alt)]
+    if found["overflowing"]:
+        problems.append(f"{found['overflowing']} ledger table(s) wider than the page at 1280 px")
+    if animated and not found["animations"]:
+        problems.append("no animation shown")
     for href in found["links"]:
         url = urlparse(href)
         if url.scheme != "file":
@@ -89,15 +110,17 @@ def check_page(driver, page: Path, html_dir: Path, id_cache: dict) -> list[str]:
     return problems
 
 
-def check_book(html_dir: Path) -> dict[str, list[str]]:
-    """Every page's problems, ``{page: [problem, ...]}`` for the pages that have any."""
+def check_book(html_dir: Path, animated: set[str] = frozenset()) -> dict[str, list[str]]:
+    """Every page's problems, ``{page: [problem, ...]}`` for the pages that have any; the pages of
+    ``animated`` (paths relative to ``html_dir``) must show an animation."""
     driver = open_browser()
     out, id_cache = {}, {}
     try:
         for page in pages(html_dir):
-            problems = check_page(driver, page, html_dir, id_cache)
+            rel = str(page.relative_to(html_dir))
+            problems = check_page(driver, page, html_dir, id_cache, animated=rel in animated)
             if problems:
-                out[str(page.relative_to(html_dir))] = problems
+                out[rel] = problems
     finally:
         driver.quit()
     return out

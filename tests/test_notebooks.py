@@ -6,11 +6,16 @@ in a temporary folder too, so nothing from an earlier build is reused.
 
 import re
 
+import jupytext
 import pytest
 
 import browser
-from dkrc_lib.book import ledger, paper, pipeline
-from report_page import missing_ledger_rows
+from dkrc_lib.book import animation, ledger, paper, pipeline
+from report_page import table_rows
+
+ANIMATED = {"chapters/05_strategies.html", "chapters/06_robustness.html"}
+"""The pages that must show an animation of games."""
+NOT_OURS = {"03_dkrc_control"}  # edited elsewhere: its reader-first pass is still to come
 
 pytestmark = pytest.mark.notebooks
 
@@ -52,18 +57,69 @@ def test_book_builds_strictly_and_offline(book):
     offenders = [p.name for p in pages if remote.search(p.read_text(errors="ignore"))]
     assert offenders == [], f"pages loading remote assets: {offenders}"
     assert (html_dir / "_static" / "mathjax" / "tex-chtml.js").exists()
-    # the report page shows every recorded claim with its verdict, in the same table row
+    # the report page shows every recorded claim in a row that starts with its verdict, then its id
     report = (html_dir / "chapters" / "99_report.html").read_text()
     frame = ledger.report_frame("quick", [c for c in pipeline.chapters() if c != "99_report"])
-    assert missing_ledger_rows(frame, report) == []
+    rows = [cells[:2] for cells in table_rows(report)]
+    assert [pair for pair in zip(frame["verdict"], frame["id"]) if list(pair) not in rows] == []
     tested = frame[frame["verdict"] != "not yet tested"]
     assert len(tested) > 0 and set(tested["evidence"]) <= set(pipeline.chapters())
+    # no image is named by its hash: its alt text is the figure's caption
+    alts = re.findall(r"<img\b[^>]*>", "".join(p.read_text(errors="ignore") for p in browser.pages(html_dir)))
+    bad = [tag[:120] for tag in alts if browser.bad_alt((re.search(r'\balt="([^"]*)"', tag) or [None, None])[1])]
+    assert bad == []
+    # the animations are there, each under 3 MB
+    for page in sorted(ANIMATED):
+        text = (html_dir / page).read_text()
+        players = [text[i:text.index("</script>", i)] for i in [m.start() for m in re.finditer(
+            r'<div class="animation">', text)]]
+        assert players, f"{page} shows no animation"
+        for player in players:
+            assert player.count("data:image/png;base64,") >= 20
+            assert len(player.encode()) < animation.MAX_BYTES
+    # the front page leads with the verdict counts and the head-to-head of this build
+    front = (html_dir / "intro.html").read_text()  # index.html redirects to the root page
+    counts = frame.drop_duplicates("id")["verdict"].value_counts()
+    found = re.search(r'id="what-this-build-found".*?</section>', front, re.S).group(0)
+    assert re.sub(r"<[^>]+>", "", found).count("reproduced") >= 2 and "<table" in found
+    for verdict in ("reproduced", "partly"):
+        assert f">{counts.get(verdict, 0)}</span> <strong>{verdict}" in found
+    assert "DKRC-local" in found and "DDPG" in found
+    # the execution-status page has a row per chapter; each chapter offers its notebook
+    status = (html_dir / "status.html").read_text()
+    for stem in pipeline.chapters():
+        assert f"chapters/{stem}.html" in status
+        assert (html_dir / "_sources" / "chapters" / f"{stem}.ipynb").exists()
+        assert f"_sources/chapters/{stem}.ipynb" in (html_dir / "chapters" / f"{stem}.html").read_text()
+    assert "references" in (html_dir / "bibliography.html").read_text().lower()
+    # each page says what it ran with
+    for stem in pipeline.chapters():
+        if stem not in NOT_OURS:
+            page = (html_dir / "chapters" / f"{stem}.html").read_text()
+            assert "This page ran with" in page and "profile=quick" in page, stem
+
+
+@pytest.mark.parametrize("chapter", [c for c in pipeline.chapters() if c not in NOT_OURS])
+def test_code_fits_the_column_and_every_figure_is_cited(chapter):
+    notebook = jupytext.read(pipeline.NOTEBOOK_DIR / f"{chapter}.md")
+    prose = "\n".join(c.source for c in notebook.cells if c.cell_type == "markdown")
+    for cell in notebook.cells:
+        if cell.cell_type != "code":
+            continue
+        long = [line for line in cell.source.splitlines() if len(line) > 88]
+        assert long == [], f"{chapter}: lines longer than 88 characters: {long}"
+        figure = cell.metadata.get("mystnb", {}).get("figure")
+        if "plt.subplots" in cell.source or "plt.figure" in cell.source:
+            assert figure and figure.get("name"), f"{chapter}: a figure without a name: {cell.source[:60]}"
+        if figure:
+            assert f"{{numref}}`{figure['name']}`" in prose, f"{chapter}: figure {figure['name']} not cited"
 
 
 @pytest.mark.book
 def test_every_page_reads_right_in_a_real_browser(book):
     """Every page opened in headless Chromium: no console error, all math rendered by MathJax,
-    every image loaded, every internal link resolves (to a file, and to its anchor)."""
+    every image loaded with a useful alt text, every internal link resolves (to a file, and to its
+    anchor), the ledger fits the page at 1280 px, and the animated pages show their animations."""
     why_not = browser.available()
     if why_not:
         pytest.skip(f"no browser: {why_not}")
@@ -71,4 +127,4 @@ def test_every_page_reads_right_in_a_real_browser(book):
     if not (html_dir / "index.html").exists():
         pipeline.build_book(book, strict=True)
     assert len(browser.pages(html_dir)) >= len(pipeline.chapters()) + 1
-    assert browser.check_book(html_dir) == {}
+    assert browser.check_book(html_dir, animated=ANIMATED) == {}

@@ -6,7 +6,11 @@ checks every chapter name and parameter first, then converts each chapter with
 jupytext and executes it with papermill; only a chapter that ran to the end is
 published as ``<book>/chapters/<stem>.ipynb`` (with the injected cell hidden), with
 the fingerprint of its inputs (:mod:`.inputs`) in ``<book>/_stamps/<stem>.json``; a
-later :func:`run_chapters` skips a chapter whose inputs are unchanged. A chapter that
+later :func:`run_chapters` skips a chapter whose inputs are unchanged; the stamp also
+says how the page was made (profile, seed, wall time, library version, git commit,
+date), which :func:`write_status_page` turns into the book's execution-status page
+before each build. While a chapter runs, papermill's bar shows which cell runs and
+for how long. A chapter that
 fails is kept as ``<book>/_failed/<stem>.ipynb`` and its page is removed, so
 :func:`build_book` refuses to build until it has run. The build is a
 strict Jupyter Book build whose warnings are reported as :class:`BuildFailed`.
@@ -45,12 +49,16 @@ __all__ = [
     "is_up_to_date",
     "run_chapters",
     "read_timings",
+    "run_record",
+    "write_status_page",
     "build_book",
 ]
 
 NOTEBOOK_DIR = REPO_ROOT / "notebooks"
 BOOK_DIR = REPO_ROOT / "book"
-_GENERATED = {"_build", "chapters", "_failed", "_stamps"}
+_GENERATED = {"_build", "chapters", "_failed", "_stamps", "status.md"}
+STATUS_PAGE = "status.md"
+"""The execution-status page, generated in the book folder by :func:`build_book` (never committed)."""
 
 
 class ChapterFailed(RuntimeError):
@@ -210,7 +218,8 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
     stamp = _stamp_path(stem, book_dir)
     stamp.unlink(missing_ok=True)
     notebook = jupytext.read(NOTEBOOK_DIR / f"{stem}.md")
-    with tempfile.TemporaryDirectory() as tmp:
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp, _Heartbeat():
         source, executed = Path(tmp) / f"{stem}.ipynb", Path(tmp) / f"{stem}.executed.ipynb"
         reads_log = Path(tmp) / "reads.txt"
         jupytext.write(notebook, source)
@@ -223,7 +232,7 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
                 parameters=parameters,
                 kernel_name="python3",
                 cwd=str(REPO_ROOT),
-                progress_bar=False,
+                progress_bar={"desc": stem, "leave": False, "dynamic_ncols": True},
                 log_output=False,
             )
         except Exception as err:  # a cell raised, or the kernel died (nbclient's DeadKernelError), ...
@@ -249,8 +258,66 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
         shutil.move(executed, output)
         reads = reads_of(reads_log)
     failed.unlink(missing_ok=True)
-    write_json(stamp, {"chapter": stem, "inputs": fingerprint(NOTEBOOK_DIR / f"{stem}.md", parameters, reads)})
+    write_json(stamp, {"chapter": stem, "inputs": fingerprint(NOTEBOOK_DIR / f"{stem}.md", parameters, reads),
+                       "run": run_record(parameters, time.perf_counter() - start)})
     return output
+
+
+class _Heartbeat:
+    """Redraw the progress bars every few seconds while a cell runs, so that their clocks tick
+    (tqdm redraws only when a cell ends, and one cell can take minutes)."""
+
+    def __init__(self, every: float = 5.0):
+        import threading
+
+        self.every, self._stop = every, threading.Event()
+        self._thread = threading.Thread(target=self._beat, daemon=True)
+
+    def _beat(self):
+        from tqdm import tqdm
+
+        while not self._stop.wait(self.every):
+            for bar in list(getattr(tqdm, "_instances", ())):
+                try:
+                    bar.refresh()
+                except Exception:  # a bar closed meanwhile
+                    pass
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join()
+
+
+def _git(*args: str) -> str | None:
+    try:
+        out = subprocess.run(["git", "-C", str(REPO_ROOT), *args], capture_output=True, text=True, timeout=20)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() if out.returncode == 0 else None
+
+
+def run_record(parameters: dict, seconds: float) -> dict:
+    """How a chapter ran: its profile and seed, wall time, library version, git commit, date (UTC)."""
+    import datetime as dt
+
+    from .. import __version__
+
+    commit = _git("rev-parse", "--short=10", "HEAD")
+    if commit and _git("status", "--porcelain", "--untracked-files=no", "--", "dkrc_lib", "notebooks", "data/paper"):
+        commit += "*"  # with local changes
+    return {
+        "profile": parameters.get("profile"),
+        "seed": parameters.get("seed"),
+        "parameters": json.loads(json.dumps(parameters, default=str)),
+        "seconds": round(seconds, 1),
+        "library_version": __version__,
+        "commit": commit or "unknown",
+        "finished": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+    }
 
 
 def _stamp_path(stem: str, book_dir: Path) -> Path:
@@ -333,6 +400,50 @@ def run_chapters(
     return durations
 
 
+def write_status_page(book_dir: str | os.PathLike = BOOK_DIR) -> Path:
+    """Write the execution-status page (``<book>/status.md``) from the chapters' stamps:
+    for each chapter, how its published page was made. Returns the page."""
+    book_dir = Path(book_dir)
+    head = ["chapter", "profile", "seed", "other parameters", "wall time (s)", "dkrc_lib", "git commit",
+            "finished (UTC)"]
+    lines = [
+        "(status)=",
+        "# How each chapter ran",
+        "",
+        "Every chapter of this build was executed by papermill (`python -m dkrc_lib run`); this page is",
+        "written from the record each run leaves beside its page, just before the book is built. A chapter",
+        "whose inputs had not changed since its last run was not executed again: its row is that run's.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for stem in chapters():
+        try:
+            run = read_json(_stamp_path(stem, book_dir))["run"]
+        except (ArtifactError, KeyError, TypeError):
+            run = {}
+        others = {k: v for k, v in (run.get("parameters") or {}).items() if k not in ("profile", "seed")}
+        cells = [
+            f"{{doc}}`chapters/{stem}`",
+            run.get("profile", "unknown"),
+            run.get("seed", "unknown"),
+            ", ".join(f"`{k}={v}`" for k, v in others.items()) or "none",
+            f"{run['seconds']:.1f}" if isinstance(run.get("seconds"), (int, float)) else "unknown",
+            run.get("library_version", "unknown"),
+            f"`{run['commit']}`" if run.get("commit") else "unknown",
+            str(run.get("finished", "unknown")).replace("T", " ").replace("+00:00", "")[:16],
+        ]
+        lines.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
+    seconds = [read_json(_stamp_path(s, book_dir)).get("run", {}).get("seconds")
+               for s in chapters() if _stamp_path(s, book_dir).exists()]
+    total = sum(x for x in seconds if isinstance(x, (int, float)))
+    lines += ["", f"The chapters' wall times add up to {total:.0f} s ({total / 60:.1f} min). A commit marked * "
+              "had local changes to the library, the notebooks or the paper's values when the chapter ran.", ""]
+    page = book_dir / STATUS_PAGE
+    page.write_text("\n".join(lines), encoding="utf-8")
+    return page
+
+
 def build_book(book_dir: str | os.PathLike = BOOK_DIR, strict: bool = True) -> Path:
     """Build the Jupyter Book (strict: any warning fails); returns the path of index.html.
 
@@ -351,6 +462,7 @@ def build_book(book_dir: str | os.PathLike = BOOK_DIR, strict: bool = True) -> P
         raise FileNotFoundError(
             f"chapters not executed yet: {', '.join(missing)}{detail} (run `python -m dkrc_lib run` first)"
         )
+    write_status_page(book_dir)
     exe = Path(sys.executable).with_name("jupyter-book")
     cmd = [str(exe if exe.exists() else "jupyter-book"), "build", str(book_dir)]
     if strict:

@@ -1,0 +1,52 @@
+"""How chapters show themselves (dkrc_lib.book.pages) and the execution-status page (pipeline)."""
+
+import pandas as pd
+import pytest
+
+from dkrc_lib.book import ledger, pages, pipeline
+from report_page import table_rows
+
+
+def test_ran_with_shows_every_declared_parameter_with_its_value_in_effect():
+    namespace = {"profile": "quick", "seed": 3, "n_checks": 12, "other": 1}
+    assert pages.ran_with_text("01_euler_lagrange", namespace) == "ran with profile=quick, seed=3, n_checks=12"
+    line = pages.ran_with("08_sample_efficiency", {"profile": "quick", "seed": 0, "transitions": [40, 80],
+                                                   "engine": None, "episodes": 2}).data
+    assert "`transitions=[40, 80]`" in line and "`engine=None`" in line and line.startswith("This page ran with")
+    with pytest.raises(KeyError, match=r"parameters \['n_checks'\] are not defined"):
+        pages.ran_with_text("01_euler_lagrange", {"profile": "quick", "seed": 0})
+
+
+def test_tables_are_rounded_and_refuse_unknown_columns():
+    frame = pd.DataFrame({"mean return": [-1556.207373], "success rate": [0.25], "name": ["x"]})
+    html = pages.table(frame, {"success rate": "{:.0%}"}, precision=1).to_html()
+    assert "-1556.2" in html and "25%" in html and "1556.207" not in html
+    with pytest.raises(KeyError, match="no columns \\['nope'\\]"):
+        pages.table(frame, {"nope": "{:.1f}"})
+
+
+def test_the_report_table_puts_the_verdict_first_and_links_the_evidence():
+    frame = pd.DataFrame([{"id": "c1", "section": "4.1", "claim": "a claim", "paper": "1", "measured": "2",
+                           "verdict": "partly", "note": "why", "evidence": "05_strategies"},
+                          {"id": "c2", "section": "4.2", "claim": "b", "paper": "", "measured": "",
+                           "verdict": "not yet tested", "note": "", "evidence": None}])
+    html = pages.report_table_html(frame)
+    rows = table_rows(html)
+    assert rows[0][:2] == ["verdict", "claim id"]
+    assert rows[1][:2] == ["partly", "c1"] and rows[2][:2] == ["not yet tested", "c2"]
+    assert '<a href="05_strategies.html">' in html and "<em>why</em>" in html
+    assert set(frame["verdict"]) <= set(ledger.VERDICTS)
+
+
+def test_the_status_page_says_how_each_chapter_ran(tmp_path, monkeypatch):
+    monkeypatch.setattr(pipeline, "chapters", lambda: ["01_a", "02_b"])
+    stamps = tmp_path / "_stamps"
+    stamps.mkdir()
+    run = pipeline.run_record({"profile": "quick", "seed": 2, "n": 5}, 12.34)
+    assert run["profile"] == "quick" and run["seed"] == 2 and run["seconds"] == 12.3 and run["commit"]
+    (stamps / "01_a.json").write_text(pd.Series({"chapter": "01_a", "inputs": {}, "run": run}).to_json())
+    page = pipeline.write_status_page(tmp_path).read_text()
+    assert page.startswith("(status)=\n# How each chapter ran")
+    assert "| {doc}`chapters/01_a` | quick | 2 | `n=5` | 12.3 | " in page
+    assert "| {doc}`chapters/02_b` | unknown | unknown | none | unknown |" in page
+    assert pipeline.STATUS_PAGE in pipeline._GENERATED  # generated, never copied as a source
