@@ -143,3 +143,20 @@ def test_bilinear_mpc_osqp_and_cvxpy_give_the_same_torques():
         u_fast, u_ref = fast.act(obs), ref.act(obs)
         np.testing.assert_allclose(u_fast, u_ref, atol=1e-3)
         obs, *_ = env.step(u_ref)
+
+
+def test_prediction_error_rolls_in_the_lifted_space_and_grows_with_the_horizon():
+    model = _tiny_model()
+    from dkrc_lib.learn.transitions import collect_transitions
+
+    test = collect_transitions(120, 30, 77)
+    err = bilinear.prediction_error(model, test, [1, 5, 20])
+    assert list(err) == [1, 5, 20] and err[1] < err[20]
+    # one step from every start: the model's step from z(x_t), read off
+    x0, u, x1 = test.pairs()
+    err1 = bilinear.prediction_error(model, test, [1])[1]
+    one = np.linalg.norm(model.state_of(np.array([model.step(z, v) for z, v in zip(model.lift_obs(x0), u)]))
+                         - x1, axis=1).mean()
+    assert err1 == pytest.approx(one, rel=1e-9)
+    with pytest.raises(ValueError, match="exceeds the episode length"):
+        bilinear.prediction_error(model, test, [31])

@@ -190,12 +190,12 @@ class LocalMPC(Policy):
     """
 
     def __init__(self, local, horizon: int = MPC_HORIZON, cost: str = "obs",
-                 train_samples: int = 0, train_seconds: float = 0.0):
+                 train_samples: int = 0, train_seconds: float = 0.0, backend: str = "osqp"):
         self.cost = check_choice("cost", cost, ("obs", "angle"))
         self.local = local
         A0, B0, _ = local.fit(GOAL_OBS[None])
         self.horizon = check_int("horizon", horizon)
-        self.mpc = MPC(A0[0], B0[0], np.eye(3), OBS_Q, _R, self.horizon)
+        self.mpc = MPC(A0[0], B0[0], np.eye(3), OBS_Q, _R, self.horizon, backend=backend)
         self.train_samples, self.train_seconds = train_samples, train_seconds
 
     def reset(self):

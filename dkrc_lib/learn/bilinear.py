@@ -38,7 +38,8 @@ from ..envs import GOAL_OBS, MAX_SPEED
 from .nets import mlp, use_one_thread
 from .transitions import STARTS, Transitions, collect_transitions
 
-__all__ = ["FORMS", "BilinearConfig", "BilinearModel", "fit_bilinear", "train_bilinear", "PENDULUM_SCALE"]
+__all__ = ["FORMS", "BilinearConfig", "BilinearModel", "fit_bilinear", "train_bilinear", "prediction_error",
+           "PENDULUM_SCALE"]
 
 FORMS = ("bilinear", "linear")
 """Model forms: bilinear in the input (``A z + sum_j u_j (b_j + N_j z)``), or linear (``A z + B u``)."""
@@ -340,3 +341,30 @@ def train_bilinear(cfg: BilinearConfig, seed: int = 0, data: Transitions | None 
     history["n_train"] = int(train.n)
     history["n_val"] = int(val.n)
     return BilinearModel(cfg, lift, A, B, N, history, time.perf_counter() - start, seed)
+
+
+def prediction_error(model: BilinearModel, data: Transitions, horizons) -> dict[int, float]:
+    """Mean error of the model's open-loop prediction of the observation, k steps ahead.
+
+    For every episode and start t, the model is rolled k steps in the lifted space from
+    z(x_t) under the recorded inputs (never re-lifted) and the observation it encodes
+    compared with x_{t+k} (Euclidean norm); the protocol of :func:`dkrc_lib.learn.dkrc.prediction_error`.
+    """
+    horizons = sorted({check_int("horizon", h) for h in horizons})
+    if not horizons:
+        raise ValueError("horizons must name at least one horizon")
+    T = data.u.shape[1]
+    kmax = horizons[-1]
+    if kmax > T:
+        raise ValueError(f"horizon {kmax} exceeds the episode length {T}")
+    d, m = data.obs.shape[2], data.u.shape[2]
+    starts = np.arange(0, T - kmax + 1)
+    z = model.lift_obs(data.obs[:, starts].reshape(-1, d))
+    u = np.stack([data.u[:, s:s + kmax] for s in starts], axis=1).reshape(-1, kmax, m)
+    truth = np.stack([data.obs[:, s + 1:s + kmax + 1] for s in starts], axis=1).reshape(-1, kmax, d)
+    out = {}
+    for k in range(1, kmax + 1):
+        z = _step(model.A, model.B, model.N, z, u[:, k - 1])
+        if k in horizons:
+            out[k] = float(np.linalg.norm(model.state_of(z) - truth[:, k - 1], axis=1).mean())
+    return out
