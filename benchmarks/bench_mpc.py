@@ -3,8 +3,10 @@
     .venv/bin/python benchmarks/bench_mpc.py [--profile paper] [--games 5] [--json]
 
 For each MPC controller: the median and 95th-percentile time of one ``act`` call,
-the share spent inside the QP solver (the solver's own solve time) against cvxpy's and
-the controller's own work (lifting, local fits, condensing), and a game's wall time.
+the share spent inside the QP solver (the solver's own solve time) against the
+controller's own work (lifting, linearising or local fits, condensing), and a game's
+wall time. ``dkrc-mpc`` and ``dkrc-local-mpc`` are timed twice: on the fast path (OSQP
+called directly) and with the same QP in cvxpy (Clarabel), the reference formulation.
 """
 
 from __future__ import annotations
@@ -17,13 +19,25 @@ import numpy as np
 
 from dkrc_lib import registry
 from dkrc_lib.book.profiles import profile_names
+from dkrc_lib.control import policies
 from dkrc_lib.evaluate import rollouts
 
-MPC_CONTROLLERS = ["dkrc-faithful-mpc", "dkrc-state-kept-mpc", "dkrc-local-mpc", "el-mpc"]
+MPC_CONTROLLERS = ["dkrc-faithful-mpc", "dkrc-state-kept-mpc", "dkrc-mpc", "dkrc-linear-mpc", "dkrc-local-mpc",
+                   "el-mpc"]
+TWO_BACKENDS = ("dkrc-mpc", "dkrc-local-mpc")
 
 
-def bench(name: str, profile: str, games: int) -> dict:
+def _with_backend(c, backend: str):
+    """The same controller with its QP solved by ``backend``."""
+    if isinstance(c, policies.BilinearMPC):
+        return policies.BilinearMPC(c.model, c.horizon, c.cost, backend=backend)
+    return policies.LocalMPC(c.local, c.horizon, c.cost, backend=backend)
+
+
+def bench(name: str, profile: str, games: int, backend: str = "osqp") -> dict:
     c = registry.load(name, profile, 0)
+    if backend != "osqp":
+        c = _with_backend(c, backend)
     per_step, solver, walls = [], [], []
     for seed in rollouts.random_starts(games, rollouts.EVAL_SEED):
         c.reset()
@@ -35,7 +49,7 @@ def bench(name: str, profile: str, games: int) -> dict:
     act = np.concatenate(per_step) * 1e3
     sol = np.concatenate(solver) * 1e3
     return {
-        "controller": name, "horizon": c.mpc.horizon, "steps": int(act.size),
+        "controller": name, "backend": backend, "horizon": c.mpc.horizon, "steps": int(act.size),
         "median_ms": float(np.median(act)), "p95_ms": float(np.percentile(act, 95)),
         "solver_median_ms": float(np.median(sol)), "outside_solver_median_ms": float(np.median(act - sol)),
         "game_wall_s": float(np.median(walls)),
@@ -51,12 +65,13 @@ def main() -> None:
     if args.games < 1:
         parser.error("--games must be positive")
     rows = [bench(n, args.profile, args.games) for n in MPC_CONTROLLERS]
+    rows += [bench(n, args.profile, args.games, "cvxpy") for n in TWO_BACKENDS]
     if args.json:
         print(json.dumps(rows, indent=2))
         return
-    print(f"{'controller':20s} {'H':>3s} {'median ms':>10s} {'p95 ms':>8s} {'solver ms':>10s} {'other ms':>9s} {'game s':>7s}")
+    print(f"{'controller':20s} {'QP':6s} {'H':>3s} {'median ms':>10s} {'p95 ms':>8s} {'solver ms':>10s} {'other ms':>9s} {'game s':>7s}")
     for r in rows:
-        print(f"{r['controller']:20s} {r['horizon']:3d} {r['median_ms']:10.2f} {r['p95_ms']:8.2f} "
+        print(f"{r['controller']:20s} {r['backend']:6s} {r['horizon']:3d} {r['median_ms']:10.2f} {r['p95_ms']:8.2f} "
               f"{r['solver_median_ms']:10.2f} {r['outside_solver_median_ms']:9.2f} {r['game_wall_s']:7.2f}")
 
 

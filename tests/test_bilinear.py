@@ -71,6 +71,11 @@ def test_linearisation_is_exact_at_its_point_and_the_rollout_is_the_model():
     for k in range(6):
         np.testing.assert_allclose(As[k] @ z_bar[k] + Bs[k] @ u_bar[k] + cs[k], model.step(z_bar[k], u_bar[k]),
                                    atol=1e-12)
+    # the fast path gives the rollout and the linearisation along it
+    z_fast, *lin_fast = model.linearise_along(z_bar[0], u_bar)
+    np.testing.assert_allclose(z_fast, model.rollout(z_bar[0], u_bar[:-1]), atol=1e-12)
+    for got, expected in zip(lin_fast, model.linearise(z_fast, u_bar)):
+        np.testing.assert_allclose(got, expected, atol=1e-12)
     zs = model.rollout(z_bar[0], u_bar[:3])
     assert zs.shape == (4, model.n)
     np.testing.assert_allclose(zs[1], model.step(z_bar[0], u_bar[0]))

@@ -147,7 +147,7 @@ class MPC:
         self._Rbig = np.diag(np.tile(R, H))
         self._lti = [np.repeat(A[None], H, 0), np.repeat(B[None], H, 0), np.zeros((H, n))]
         # the LTI QP: G is constant and f = F z0 is linear in z0
-        self._G_lti, self._F_lti = self._condense(np.eye(n), *self._lti)
+        self._G_lti, self._F_lti, self._X_lti = self._condense(np.eye(n), *self._lti)
         if self.backend == "osqp":
             import osqp
             from scipy import sparse
@@ -160,7 +160,7 @@ class MPC:
             self._osqp.setup(sparse.csc_matrix((2 * self._G_lti[self._rows, self._cols], (self._rows, self._cols)),
                                                shape=(Hm, Hm)),
                              np.zeros(Hm), sparse.identity(Hm, format="csc"), -self._bound, self._bound,
-                             verbose=False, polishing=True, polish_refine_iter=5, eps_abs=1e-6, eps_rel=1e-6,
+                             verbose=False, polishing=True, polish_refine_iter=5, eps_abs=1e-4, eps_rel=1e-4,
                              max_iter=20_000)
             self._status_ok = (osqp.SolverStatus.OSQP_SOLVED,)
             self._loaded_lti = True
@@ -183,35 +183,42 @@ class MPC:
         self.fallbacks = 0
         self.solves = 0
         self.qp_solves = 0
+        self.tight_solves = 0
         self.solver_seconds: list[float] = []
         self.total_seconds: list[float] = []
 
-    def _condense(self, s, As, Bs, cs, Ws=None, qs=None):
-        """The QP's ``G`` (Hm, Hm) and linear term ``f`` for the free response starting at ``s``.
+    def _condense(self, s0, As, Bs, cs, Ws=None, qs=None):
+        """The QP's ``G`` (Hm, Hm) and linear term ``f`` for the free response starting at ``s0``,
+        and ``X`` (H+1, n, Hm + r): ``z_k = X[k, :, Hm:] @ s0' + X[k, :, :Hm] @ U``.
 
-        ``s`` is z0 (n,), or a matrix (n, r) whose columns are rolled out separately with
-        ``cs = 0``, ``qs = None`` (then f is (Hm, r): the linear map from z0).
+        ``s0`` is z0 (n,) (then r = 1 and ``X[k, :, Hm]`` is the free response, ``c_k`` included),
+        or the identity (n, n) with ``cs = 0`` and ``qs = None`` (then r = n and f (Hm, n) is the
+        linear map from z0). The sensitivities and the free response are propagated together, one
+        matrix product per step; the stage terms are then summed in a few batched products.
         """
-        m, H = self.m, self.horizon
-        T = np.zeros((self.n, H * m))
-        G = self._Rbig.copy()
-        f = np.zeros((H * m,) + s.shape[1:])
-        Cz = self.Cz
+        n, m, H = self.n, self.m, self.horizon
+        Hm = H * m
+        vector = s0.ndim == 1
+        r = 1 if vector else s0.shape[1]
+        X = np.zeros((H + 1, n, Hm + r))
+        X[0, :, Hm:] = s0[:, None] if vector else s0
         for k in range(H):
-            if k:
-                Y, y = Cz @ T, Cz @ s
-                WY = (self.Q if Ws is None else Ws[k]) @ Y
-                G += Y.T @ WY
-                f += 2 * (WY.T @ y)
-                if qs is not None:
-                    f += Y.T @ qs[k]
-            T = As[k] @ T
-            T[:, k * m:(k + 1) * m] += Bs[k]
-            s = As[k] @ s + (cs[k] if s.ndim == 1 else 0.0)
-        PT = self.P @ T
-        G += T.T @ PT
-        f += 2 * (PT.T @ s)
-        return 0.5 * (G + G.T), f
+            np.matmul(As[k], X[k], out=X[k + 1])
+            X[k + 1, :, k * m:(k + 1) * m] += Bs[k]
+            if vector:
+                X[k + 1, :, Hm] += cs[k]
+        Y = self.Cz @ X[1:H]  # outputs of steps 1..H-1: (H-1, p, Hm + r)
+        WY = (self.Q if Ws is None else Ws[1:H]) @ Y
+        Yu = Y[..., :Hm].reshape(-1, Hm)
+        G = self._Rbig + Yu.T @ WY[..., :Hm].reshape(-1, Hm)
+        f = 2 * (Yu.T @ WY[..., Hm:].reshape(-1, r))
+        if qs is not None:
+            f += (Yu.T @ qs[1:H].reshape(-1))[:, None]
+        TH, sH = X[H, :, :Hm], X[H, :, Hm:]
+        PT = self.P @ TH
+        G += TH.T @ PT
+        f += 2 * (PT.T @ sH)
+        return 0.5 * (G + G.T), (f[:, 0] if vector else f), X
 
     def solve(self, z0) -> np.ndarray:
         """Plan from ``z0`` with the model (A, B) and return the first input, shape (m,).
@@ -238,8 +245,8 @@ class MPC:
         if As is None:
             if stage is not None:
                 raise ValueError("a time-varying stage cost needs a time-varying model")
-            model = self._lti
-            G, f = self._G_lti, self._F_lti @ z0
+            G, f, X = self._G_lti, self._F_lti @ z0, self._X_lti
+            free = X[:, :, H * m:] @ z0
         else:
             As, Bs, cs = np.asarray(As, float), np.asarray(Bs, float), np.asarray(cs, float)
             if As.shape != (H, n, n) or Bs.shape != (H, n, m) or cs.shape != (H, n):
@@ -250,14 +257,14 @@ class MPC:
                 p = self.Cz.shape[0]
                 if Ws.shape != (H, p, p) or qs.shape != (H, p):
                     raise ValueError(f"stage must be (Ws, qs) of shapes (H, p, p), (H, p) = {(H, p, p)}, {(H, p)}")
-            model = (As, Bs, cs)
-            G, f = self._condense(z0, As, Bs, cs, Ws, qs)
+            G, f, X = self._condense(z0, As, Bs, cs, Ws, qs)
+            free = X[:, :, H * m]
         U, solver_seconds = self._solve_qp(G, f, As is None)
         self.solves += 1
         if U is not None:
             U = np.clip(U, -self._bound, self._bound)
             self.plan_u = U.reshape(H, m)
-            self.plan_z = self._roll(z0, *model, self.plan_u)
+            self.plan_z = free + X[:, :, :H * m] @ U  # the model's states under the plan
         else:
             self.fallbacks += 1
             if self.plan_u is not None:
@@ -267,13 +274,6 @@ class MPC:
         self.solver_seconds.append(solver_seconds)
         self.total_seconds.append(time.perf_counter() - start)
         return u
-
-    @staticmethod
-    def _roll(z0, As, Bs, cs, U) -> np.ndarray:
-        zs = [z0]
-        for k in range(len(U)):
-            zs.append(As[k] @ zs[-1] + Bs[k] @ U[k] + cs[k])
-        return np.array(zs)
 
     def _warm(self) -> np.ndarray:
         if self.plan_u is None:
@@ -300,6 +300,11 @@ class MPC:
             self._osqp.warm_start(x=self._warm())
             with _quiet_c_stdout():
                 res = self._osqp.solve(raise_error=False)
+                if res.info.status_polish != 1:  # polishing failed: tighten, go on from where it stopped
+                    self._osqp.update_settings(eps_abs=1e-8, eps_rel=1e-8)
+                    res = self._osqp.solve(raise_error=False)
+                    self._osqp.update_settings(eps_abs=1e-4, eps_rel=1e-4)
+                    self.tight_solves += 1
             ok = res.info.status_val in self._status_ok and res.x is not None and np.all(np.isfinite(res.x))
             return (np.asarray(res.x) if ok else None), time.perf_counter() - start
         import cvxpy as cp

@@ -150,9 +150,7 @@ class BilinearMPC(Policy):
 
     def act(self, obs):
         z0 = self._z0 = self.model.lift_obs(_obs(obs))
-        u_bar = self.nominal_inputs()
-        z_bar = self.model.rollout(z0, u_bar[:-1])
-        As, Bs, cs = self.model.linearise(z_bar, u_bar)
+        z_bar, As, Bs, cs = self.model.linearise_along(z0, self.nominal_inputs())
         stage = None
         if self.cost == "angle":
             stage = angle_stage_cost(self.model.state_of(z_bar))

@@ -234,6 +234,22 @@ class BilinearModel:
         cs = -np.einsum("hij,hj->hi", Nz, u_bar)
         return As, Bs, cs
 
+    def linearise_along(self, z0, u_bar) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Roll the model out from ``z0`` under ``u_bar`` (H, m) and linearise it along that rollout:
+        ``(z_bar (H, n), As, Bs, cs)``, as :meth:`rollout` and :meth:`linearise` would give, faster
+        (the rollout uses ``z_{k+1} = A_k z_k + B u_k``, which the bilinear step is)."""
+        u_bar = np.asarray(u_bar, dtype=float)
+        H = len(u_bar)
+        As = self.A[None] + np.einsum("hj,jik->hik", u_bar, self.N)
+        Bu = u_bar @ self.B.T
+        z_bar = np.empty((H, self.n))
+        z_bar[0] = z0
+        for k in range(H - 1):
+            np.matmul(As[k], z_bar[k], out=z_bar[k + 1])
+            z_bar[k + 1] += Bu[k]
+        Nz = np.einsum("jik,hk->hij", self.N, z_bar)
+        return z_bar, As, self.B[None] + Nz, -np.einsum("hij,hj->hi", Nz, u_bar)
+
     # -- artifacts ---------------------------------------------------------------
     def save(self, stem: str | Path) -> Path:
         """Write the model as ``stem.safetensors`` + ``stem.json`` (atomically)."""
