@@ -16,7 +16,7 @@ a higher one):
     playing games and measuring them: ``rollouts``, ``metrics``, ``analysis``, ``strategies``
     (the paper's comparisons of control strategies).
 ``learn``
-    what is learned: ``transitions`` (data), ``dkrc`` (the lift and its training), ``ddpg``,
+    what is learned: ``transitions`` (data), ``dkrc`` (the lift and its training), ``bilinear`` (dkrc-mpc's global bilinear lifted model), ``ddpg``,
     ``sb3`` (stable-baselines3 agents), ``nets`` (the MLP builder).
 ``control``
     how to act: ``mpc``, ``lqr``, ``local`` (local models), ``optimal`` (dynamic programming),

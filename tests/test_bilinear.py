@@ -42,8 +42,9 @@ def test_a_bilinear_system_is_recovered_exactly_from_its_own_data(m):
 
 
 def _tiny_model(seed=0, **kw):
-    cfg = bilinear.BilinearConfig(lift_dim=4, hidden=(8,), steps=5, n_transitions=200, episode_steps=20,
-                                  pred_steps=5, **kw)
+    kw = {"lift_dim": 4, "hidden": (8,), "steps": 5, "n_transitions": 200, "episode_steps": 20, "pred_steps": 5,
+          **kw}
+    cfg = bilinear.BilinearConfig(**kw)
     return bilinear.train_bilinear(cfg, seed)
 
 
@@ -61,6 +62,16 @@ def test_training_is_deterministic_and_the_lift_keeps_the_state():
     np.testing.assert_allclose(a.C_z @ z[0], x[0] - envs.GOAL_OBS, atol=1e-12)
     assert a.n_samples == 200 and a.train_seconds > 0
     assert a.history["val_loss"] and a.history["train_loss"]
+    # early stopping keeps the lift of the smallest validation loss
+    h = a.history
+    assert h["kept_step"] == h["val_step"][int(np.argmin(h["val_loss"]))]
+    assert "kept_step" not in _tiny_model(early_stopping=False).history
+    # and stops once `patience` checks bring no improvement
+    impatient = _tiny_model(steps=200, patience=1, lr=0.05)
+    checks = impatient.history["val_step"]
+    assert checks[-1] <= 199 and (checks[-1] == 199 or checks.index(impatient.history["kept_step"]) == len(checks) - 2)
+    with pytest.raises(TypeError, match="early_stopping must be a bool"):
+        bilinear.BilinearConfig(early_stopping="yes")
 
 
 def test_linearisation_is_exact_at_its_point_and_the_rollout_is_the_model():

@@ -19,12 +19,14 @@ Training keeps DKRC's recipe where it can: ``[A, B, N]`` are the least-squares f
 normal equations of eq. absol, with the regressors ``[z, u, u z]``) on *all* training
 transitions, recomputed differentiably at every gradient step, and the lift is trained so
 that this fitted model predicts well over ``pred_steps`` steps (a multi-step loss, rolled out
-in the lifted space from the lift of each window's first observation). Nothing is refitted at
+in the lifted space from the lift of each window's first observation), keeping the lift that
+predicted the held-out episodes best (early stopping). Nothing is refitted at
 run time: :class:`~dkrc_lib.control.policies.BilinearMPC` plans with the final ``A, B, N``.
 """
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -75,9 +77,17 @@ class BilinearConfig(Config):
     """Share of episodes held out for validation."""
     starts: str = "uniform"
     """How the pendulum's data-collection episodes start (:func:`collect_transitions`)."""
+    early_stopping: bool = True
+    """Keep the lift whose fitted model had the smallest multi-step loss on the validation episodes
+    (checked 20 times during training) instead of the last one, and stop after ``patience`` checks
+    without improvement."""
+    patience: int = 5
+    """Validation checks without improvement before training stops (with early stopping)."""
 
     def __post_init__(self):
-        for name in ("lift_dim", "pred_steps", "steps", "n_transitions", "episode_steps"):
+        if not isinstance(self.early_stopping, bool):
+            raise TypeError(f"early_stopping must be a bool, got {self.early_stopping!r}")
+        for name in ("lift_dim", "pred_steps", "steps", "n_transitions", "episode_steps", "patience"):
             check_int(name, getattr(self, name))
         for width in self.hidden:
             check_int("hidden", width)
@@ -335,22 +345,32 @@ def train_bilinear(cfg: BilinearConfig, seed: int = 0, data: Transitions | None 
 
     history: dict = {"train_loss": [], "val_loss": [], "val_step": []}
     every = max(cfg.steps // 20, 1)
+    best = (float("inf"), -1, None)
     bar = tqdm(range(cfg.steps), desc="bilinear lift", disable=not progress, leave=False)
     for it in bar:
         M_fit = fitted(obs, u)
         starts = torch.randint(0, T - cfg.pred_steps + 1, (E,), generator=gen)
         loss = _multi_step_loss(lift, obs, u, M_fit, cfg.pred_steps, cfg, starts)
+        if it % every == 0 or it == cfg.steps - 1:
+            # this lift and the model fitted with it, on the held-out episodes (before the step)
+            with torch.no_grad():
+                v_starts = torch.zeros(v_obs.shape[0], dtype=torch.long)
+                v_loss = float(_multi_step_loss(lift, v_obs, v_u, M_fit, cfg.pred_steps, cfg, v_starts))
+            history["train_loss"].append(float(loss.detach()))
+            history["val_loss"].append(v_loss)
+            history["val_step"].append(it)
+            bar.set_postfix(loss=float(loss.detach()), val=v_loss)
+            if cfg.early_stopping and v_loss < best[0]:
+                best = (v_loss, it, copy.deepcopy(lift.psi.state_dict()))
+            elif cfg.early_stopping and len(history["val_step"]) - 1 - history["val_step"].index(best[1]) >= cfg.patience:
+                break
         opt.zero_grad()
         loss.backward()
         opt.step()
-        if it % every == 0 or it == cfg.steps - 1:
-            with torch.no_grad():
-                v_starts = torch.zeros(v_obs.shape[0], dtype=torch.long)
-                v_loss = _multi_step_loss(lift, v_obs, v_u, M_fit, cfg.pred_steps, cfg, v_starts)
-            history["train_loss"].append(float(loss.detach()))
-            history["val_loss"].append(float(v_loss))
-            history["val_step"].append(it)
-            bar.set_postfix(loss=float(loss.detach()))
+    if cfg.early_stopping:
+        lift.psi.load_state_dict(best[2])
+        history["kept_step"] = best[1]
+        history["last_step"] = history["val_step"][-1]
     lift.eval()
     with torch.no_grad():
         A, B, N = (t.numpy().copy() for t in fitted(obs, u))
