@@ -15,7 +15,7 @@ from report_page import table_rows
 
 ANIMATED = {"chapters/05_strategies.html", "chapters/06_robustness.html"}
 """The pages that must show an animation of games."""
-NOT_OURS = {"03_dkrc_control"}  # edited elsewhere: its reader-first pass is still to come
+NOT_OURS: set[str] = set()  # chapters exempt from the reader-first checks (none)
 
 pytestmark = pytest.mark.notebooks
 
@@ -84,7 +84,7 @@ def test_book_builds_strictly_and_offline(book):
     assert re.sub(r"<[^>]+>", "", found).count("reproduced") >= 2 and "<table" in found
     for verdict in ("reproduced", "partly"):
         assert f">{counts.get(verdict, 0)}</span> <strong>{verdict}" in found
-    assert "DKRC-local" in found and "DDPG" in found
+    assert "dkrc-mpc" in found and "DKRC-local" in found and "DDPG" in found
     # the execution-status page has a row per chapter; each chapter offers its notebook
     status = (html_dir / "status.html").read_text()
     for stem in pipeline.chapters():
