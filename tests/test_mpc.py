@@ -206,3 +206,14 @@ def test_dlqr_refuses_shapes_that_do_not_fit():
     A, B = models.gym_linearization()
     with pytest.raises(ValueError, match="shapes do not fit"):
         lqr.dlqr(A, B, np.eye(3), TORQUE_R)
+
+
+def test_osqp_path_prints_nothing(capsys):
+    # a QP whose optimum (U = 0.5) is inside the bounds: OSQP's polishing has nothing to do and,
+    # left alone, prints "Polishing not needed"
+    A, B = _double_integrator()
+    c = mpc.MPC(A, B, np.eye(2), np.eye(2), 0.01, horizon=5, umax=2.0)
+    c._osqp.update(q=-2 * c._G_lti @ np.full(5, 0.5))
+    with mpc._quiet_osqp():
+        c._osqp.solve(raise_error=False)
+    assert capsys.readouterr().out == ""

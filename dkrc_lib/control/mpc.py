@@ -40,9 +40,6 @@ solution, else it is ``2 C^T Q C`` (the authors' choice).
 from __future__ import annotations
 
 import contextlib
-import ctypes
-import os
-import sys
 import time
 import warnings
 
@@ -57,28 +54,23 @@ BACKENDS = ("osqp", "cvxpy")
 """How the condensed QP is solved (see the module's documentation)."""
 
 
-_LIBC = ctypes.CDLL(None)
+class _Sink:
+    """A text stream that drops what is written to it."""
+
+    def write(self, text: str) -> int:
+        return len(text)
+
+    def flush(self) -> None:
+        pass
 
 
-@contextlib.contextmanager
-def _quiet_c_stdout():
-    """Silence what C code prints to the process's stdout (OSQP's polishing prints "Polishing not
-    needed" whatever its ``verbose``) for the duration of the block."""
-    try:
-        fd = sys.__stdout__.fileno()
-    except (AttributeError, OSError, ValueError):  # no real stdout: nothing to silence
-        yield
-        return
-    saved = os.dup(fd)
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(devnull, fd)
-        yield
-    finally:
-        _LIBC.fflush(None)
-        os.dup2(saved, fd)
-        os.close(saved)
-        os.close(devnull)
+_SINK = _Sink()
+
+
+def _quiet_osqp():
+    """Silence OSQP's polishing message ("Polishing not needed ..."), which its Python build
+    writes to ``sys.stdout`` whatever its ``verbose`` setting."""
+    return contextlib.redirect_stdout(_SINK)
 
 
 class MPC:
@@ -298,7 +290,7 @@ class MPC:
                 self._osqp.update(q=f, Px=2 * G[self._rows, self._cols])
             self._loaded_lti = lti
             self._osqp.warm_start(x=self._warm())
-            with _quiet_c_stdout():
+            with _quiet_osqp():
                 res = self._osqp.solve(raise_error=False)
                 if res.info.status_polish != 1:  # polishing failed: tighten, go on from where it stopped
                     self._osqp.update_settings(eps_abs=1e-8, eps_rel=1e-8)
