@@ -60,11 +60,16 @@ const report = () => done({
     t.getBoundingClientRect().right > document.documentElement.clientWidth + 1
     || t.scrollWidth > t.parentElement.clientWidth + 1).length,
 });
+// an animation's player shows its first frame from a script of its own: give it up to 20 s
+const shown = () => [...document.querySelectorAll('div.animation img')]
+  .every(i => i.complete && i.naturalWidth > 0);
+const afterAnimations = (t0 = Date.now()) => (!document.querySelector('div.animation') || shown()
+  || Date.now() - t0 > 20000) ? report() : setTimeout(() => afterAnimations(t0), 200);
 if (document.querySelector('.math') && window.MathJax && MathJax.startup && MathJax.startup.promise) {
-  MathJax.startup.promise.then(report, report);
+  MathJax.startup.promise.then(() => afterAnimations(), () => afterAnimations());
 } else if (document.querySelector('.math')) {
-  setTimeout(report, 3000);  // MathJax missing or slow: report what there is
-} else { report(); }
+  setTimeout(() => afterAnimations(), 3000);  // MathJax missing or slow: report what there is
+} else { afterAnimations(); }
 """
 
 
