@@ -7,6 +7,7 @@ chapters:
   - file: chapters/04_ddpg
   - file: chapters/05_strategies
   - file: chapters/06_robustness
+  - file: chapters/07_lunar_lander
   - file: chapters/08_sample_efficiency
   - file: chapters/99_report
     sections:

@@ -8,6 +8,7 @@ a higher one):
     safetensors).
 ``envs``
     what is controlled: ``pendulum`` (Gymnasium's Pendulum-v1, its exact update and cost),
+    ``lander`` (LunarLander-v3, continuous: the landed test, exploration data),
     ``noise`` (multiplicative observation noise).
 ``models``
     what is known: ``euler_lagrange`` (the equation of motion, its linearisations and ZOH),
@@ -20,7 +21,7 @@ a higher one):
     ``sb3`` (stable-baselines3 agents), ``nets`` (the MLP builder).
 ``control``
     how to act: ``mpc``, ``lqr``, ``local`` (local models), ``optimal`` (dynamic programming),
-    ``policies`` (every controller as a policy).
+    ``policies`` (every pendulum controller as a policy), ``lander`` (the lander's controllers).
 ``book``
     the book's machinery: ``profiles``, ``paths``, ``paper`` (transcribed values and claims),
     ``ledger``, ``parameters``, ``pipeline`` (papermill, then Jupyter Book, and the execution-status

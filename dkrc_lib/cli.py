@@ -43,6 +43,8 @@ _nonneg_int, _positive_int = _int_at_least(0), _int_at_least(1)
 def _evaluate(args) -> None:
     import json
 
+    import numpy as np
+
     from . import registry
     from .evaluate import rollouts
 
@@ -50,7 +52,15 @@ def _evaluate(args) -> None:
         raise ValueError(f"unknown controller {args.name!r}; choose from {', '.join(registry.names())}")
     seed = rollouts.EVAL_SEED if args.seed is None else args.seed
     controller = registry.load(args.name, args.profile, args.train_seed)
-    res = rollouts.evaluate(controller, args.episodes, seed, progress=not args.json)
+    lander = args.name.startswith("lander-")
+    if lander:  # the Lunar Lander's games (landed = at rest between the flags)
+        from .control.lander import evaluate_lander
+
+        res = evaluate_lander(controller, args.episodes, seed, progress=not args.json)
+        res["success_rate"] = res["landed_rate"]
+        res["std"] = float(np.std(res["returns"], ddof=1)) if len(res["returns"]) > 1 else 0.0
+    else:
+        res = rollouts.evaluate(controller, args.episodes, seed, progress=not args.json)
     summary = {
         "controller": args.name, "profile": args.profile, "train_seed": args.train_seed,
         "episodes": args.episodes, "seed": seed, "mean_return": res["mean"], "std_return": res["std"],
@@ -64,7 +74,7 @@ def _evaluate(args) -> None:
     else:
         print(f"{args.name} ({args.profile}, train seed {args.train_seed}): {args.episodes} games from the starts of seed {seed}")
         print(f"  return       {res['mean']:.1f} +- {res['std']:.1f} (95% CI of the mean +- {res['ci95']:.1f})")
-        print(f"  success rate {100 * res['success_rate']:.0f}%")
+        print(f"  {'landed      ' if lander else 'success rate'} {100 * res['success_rate']:.0f}%")
         print(f"  controller   {res['median_ms']:.2f} ms per step (median), {res['p95_ms']:.2f} ms (95th percentile)")
 
 

@@ -23,7 +23,17 @@ name                         what it is
 ``optimal``                  the true-model optimum, dynamic programming on a grid
 ``ddpg``                     DDPG with the paper's hyperparameters (table my-label)
 ``sb3-ddpg``                 stable-baselines3 DDPG with the rl-zoo hyperparameters
+``lander-dkrc-faithful-mpc`` the Lunar Lander (chapter 7): the paper's DKRC, MPC on its lifted model
+``lander-dkrc-mpc``          the lander's best DKRC variant: a bilinear lifted model of the flight,
+                             LTV MPC along the previous plan in engine powers, engines off on touchdown
+``lander-dkrc-linear-mpc``   the same with a linear lifted model (its ablation)
+``lander-heuristic``         Gymnasium's own ``heuristic`` for the lander (no learning)
+``lander-ddpg``              the paper's DDPG table on the lander
+``lander-sb3``               stable-baselines3 PPO with rl-zoo's LunarLanderContinuous hyperparameters
 ===========================  ============================================================
+
+The lander's controllers act on Gymnasium's 8 observations and return 2 actions in [-1, 1]
+(:mod:`dkrc_lib.control.lander`).
 """
 
 from __future__ import annotations
@@ -43,8 +53,9 @@ from .config import check_choice, check_int, check_seed
 from .control.local import LocalModel
 from .control.lqr import dlqr
 from .control.optimal import solve_dp
+from .control.lander import HeuristicLander, LanderBilinearMPC, LanderLiftedMPC
 from .control.policies import AngleLQR, BilinearMPC, DPController, LiftedLQR, LiftedMPC, LocalMPC, StateMPC
-from .learn.transitions import Transitions, collect_transitions
+from .learn.transitions import Transitions, collect_lander_transitions, collect_transitions
 from .models import theta_zoh
 from .models.costs import STATE_Q, TORQUE_R
 
@@ -69,6 +80,12 @@ __all__ = [
     "local_dkrc_data",
     "dkrc_local_mpc",
     "train_missing",
+    "lander_data",
+    "lander_dkrc_config",
+    "lander_bilinear_config",
+    "load_lander_model",
+    "lander_rl_config",
+    "load_lander_rl",
 ]
 
 DKRC_VARIANTS = {
@@ -80,7 +97,11 @@ BILINEAR_VARIANTS = {"bilinear": {}, "linear": {"form": "linear"}}
 """Global lifted models of dkrc-mpc: bilinear in the input, and its linear ablation."""
 DDPG_VARIANTS = ("paper", "sb3")
 """DDPG policies: the paper's settings (this library's DDPG) and stable-baselines3 with rl-zoo's."""
-_VARIANTS = {"dkrc": tuple(DKRC_VARIANTS), "bilinear": tuple(BILINEAR_VARIANTS), "ddpg": DDPG_VARIANTS}
+LANDER_BILINEAR = {"lift_dim": 8, "hidden": (32, 32)}
+"""The lander's bilinear lifted model: 8 learned coordinates, a 32-32 tanh lift (the rest: dkrc-mpc's)."""
+_VARIANTS = {"dkrc": tuple(DKRC_VARIANTS), "bilinear": tuple(BILINEAR_VARIANTS), "ddpg": DDPG_VARIANTS,
+             "lander-dkrc": ("faithful",), "lander-bilinear": tuple(BILINEAR_VARIANTS), "lander-ddpg": ("paper",),
+             "lander-sb3": ("ppo",)}
 
 
 SETTINGS = {
@@ -111,6 +132,8 @@ def _trained_settings(kind: str, variant: str, profile: str | Profile, settings:
 
     A setting equal to the default shares the default's artifact; the MPC horizon never enters.
     """
+    if kind.startswith("lander-"):
+        return {}  # the lander's controllers take no settings
     if kind in ("dkrc", "bilinear"):
         default = (dkrc_config if kind == "dkrc" else bilinear_config)(variant, profile)
         defaults = {"lift_dim": default.lift_dim, "transitions": default.n_transitions}
@@ -232,9 +255,100 @@ def load_ddpg(variant: str, profile: str | Profile = "paper", seed: int = 0, pro
                           lambda: trainer(cfg, seed=seed, progress=progress))
 
 
+# -- the Lunar Lander ---------------------------------------------------------------------------
+_LANDER_DATA: dict = {}
+
+
+def lander_data(kind: str, profile: str | Profile, seed: int) -> Transitions:
+    """The transitions a lander DKRC model of this profile and seed learns from (collected once per
+    process): ``"lander-dkrc"`` the faithful model's (raw observations and actions, few games),
+    ``"lander-bilinear"`` lander-dkrc-mpc's (flight coordinates and engine powers)."""
+    check_choice("lander model kind", kind, ("lander-dkrc", "lander-bilinear"))
+    scale = get_profile(profile)
+    games = scale.lander_faithful_games if kind == "lander-dkrc" else scale.lander_games
+    key = (kind, games, check_seed(seed))
+    if key not in _LANDER_DATA:
+        _LANDER_DATA[key] = collect_lander_transitions(games, seed, coding="raw" if kind == "lander-dkrc" else "flight")
+    return _LANDER_DATA[key]
+
+
+def lander_dkrc_config(profile: str | Profile, seed: int = 0):
+    """The faithful lander DKRC's configuration (the pendulum's defaults, the profile's epochs; K is
+    the number of transitions its exploratory games give)."""
+    from .learn.dkrc import DKRCConfig
+
+    return DKRCConfig(n_transitions=lander_data("lander-dkrc", profile, seed).n,
+                      epochs=get_profile(profile).lander_dkrc_epochs)
+
+
+def lander_bilinear_config(variant: str, profile: str | Profile, seed: int = 0):
+    """lander-dkrc-mpc's bilinear lifted model (or its linear ablation) at a profile's scale."""
+    from .learn.bilinear import BilinearConfig
+
+    extra = dict(BILINEAR_VARIANTS[check_choice("bilinear variant", variant, BILINEAR_VARIANTS)])
+    return BilinearConfig(n_transitions=lander_data("lander-bilinear", profile, seed).n,
+                          steps=get_profile(profile).lander_bilinear_steps, **LANDER_BILINEAR, **extra)
+
+
+def load_lander_model(kind: str, variant: str, profile: str | Profile = "paper", seed: int = 0,
+                      progress: bool = False):
+    """A trained lander DKRC model: ``("lander-dkrc", "faithful")`` (:class:`~dkrc_lib.learn.dkrc.DKRCModel`
+    on the 8 observations) or ``("lander-bilinear", "bilinear" | "linear")`` (a
+    :class:`~dkrc_lib.learn.bilinear.BilinearModel` of the flight), trained and saved first if there is none."""
+    import numpy as np
+
+    from .envs import FLIGHT_GOAL, LANDER_GOAL
+    from .learn.bilinear import BilinearModel, train_bilinear
+    from .learn.dkrc import DKRCModel, train_dkrc
+
+    stem = artifact_stem(kind, variant, profile, seed)
+    data = lander_data(kind, profile, seed)
+    if kind == "lander-dkrc":
+        cfg = lander_dkrc_config(profile, seed)
+        return _load_or_train(stem, lambda st: DKRCModel.load(st, cfg=cfg, seed=seed),
+                              lambda: train_dkrc(cfg, seed, data, goal=LANDER_GOAL, scale=np.ones(8),
+                                                 progress=progress))
+    cfg = lander_bilinear_config(variant, profile, seed)
+    return _load_or_train(stem, lambda st: BilinearModel.load(st, cfg=cfg, seed=seed),
+                          lambda: train_bilinear(cfg, seed, data, goal=FLIGHT_GOAL, scale=np.ones(7),
+                                                 progress=progress))
+
+
+def lander_rl_config(kind: str, profile: str | Profile):
+    """lander-ddpg's configuration (the paper's table) or lander-sb3's (rl-zoo's PPO) at a profile's scale."""
+    from .learn.ddpg import LanderDDPGConfig
+    from .learn.sb3 import SB3LanderConfig
+
+    scale = get_profile(profile)
+    if check_choice("lander RL kind", kind, ("lander-ddpg", "lander-sb3")) == "lander-ddpg":
+        steps = scale.lander_ddpg_steps
+        return LanderDDPGConfig(total_steps=steps, learning_starts=min(1_000, steps // 2),
+                                eval_every=max(steps // 10, 1))
+    return SB3LanderConfig(total_steps=scale.lander_sb3_steps, eval_every=min(65_536, scale.lander_sb3_steps))
+
+
+def load_lander_rl(kind: str, variant: str | None = None, profile: str | Profile = "paper", seed: int = 0,
+                   progress: bool = False):
+    """A trained lander policy of ``"lander-ddpg"`` or ``"lander-sb3"`` (trained and saved first if there is none)."""
+    from .learn.ddpg import DDPGPolicy, train_ddpg
+    from .learn.sb3 import train_sb3_lander
+
+    cfg = lander_rl_config(kind, profile)
+    variant = _VARIANTS[kind][0] if variant is None else variant
+    stem = artifact_stem(kind, variant, profile, seed)
+    trainer = train_ddpg if kind == "lander-ddpg" else train_sb3_lander
+    return _load_or_train(stem, lambda st: DDPGPolicy.load(st, cfg=cfg, seed=seed),
+                          lambda: trainer(cfg, seed=seed, progress=progress))
+
+
 def _train_one(args):
     kind, variant, profile, seed = args
-    {"dkrc": load_dkrc_model, "bilinear": load_bilinear_model, "ddpg": load_ddpg}[kind](variant, profile, seed)
+    if kind in ("lander-dkrc", "lander-bilinear"):
+        load_lander_model(kind, variant, profile, seed)
+    elif kind in ("lander-ddpg", "lander-sb3"):
+        load_lander_rl(kind, variant, profile, seed)
+    else:
+        {"dkrc": load_dkrc_model, "bilinear": load_bilinear_model, "ddpg": load_ddpg}[kind](variant, profile, seed)
     return seed
 
 
@@ -314,6 +428,8 @@ class Spec:
     """``(kind, variant)`` of the artifact it is loaded from (None: it has none)."""
     settings: tuple[str, ...] = ()
     """The :data:`SETTINGS` it can be made with."""
+    env: str = "pendulum"
+    """What it controls: ``"pendulum"`` or ``"lander"``."""
 
 
 _DKRC_LIFTED = ("lift_dim", "transitions")
@@ -348,6 +464,26 @@ CONTROLLERS: dict[str, Spec] = {
                  lambda P, s, o: load_ddpg("paper", P, s, settings=o), True, ("ddpg", "paper"), ("steps",)),
     "sb3-ddpg": Spec("stable-baselines3 DDPG with the rl-zoo hyperparameters",
                      lambda P, s, o: load_ddpg("sb3", P, s, settings=o), True, ("ddpg", "sb3"), ("steps",)),
+    "lander-dkrc-faithful-mpc": Spec(
+        "Lunar Lander: the paper's DKRC (raw observations and actions), MPC on its lifted linear model",
+        lambda P, s, o: LanderLiftedMPC(load_lander_model("lander-dkrc", "faithful", P, s)), True,
+        ("lander-dkrc", "faithful"), env="lander"),
+    "lander-dkrc-mpc": Spec(
+        "Lunar Lander: bilinear lifted model of the flight, LTV MPC in engine powers, engines off on touchdown",
+        lambda P, s, o: LanderBilinearMPC(load_lander_model("lander-bilinear", "bilinear", P, s)), True,
+        ("lander-bilinear", "bilinear"), env="lander"),
+    "lander-dkrc-linear-mpc": Spec(
+        "Lunar Lander: lander-dkrc-mpc with a linear lifted model (its ablation)",
+        lambda P, s, o: LanderBilinearMPC(load_lander_model("lander-bilinear", "linear", P, s)), True,
+        ("lander-bilinear", "linear"), env="lander"),
+    "lander-heuristic": Spec("Lunar Lander: Gymnasium's own heuristic (no learning)",
+                             lambda P, s, o: HeuristicLander(), False, env="lander"),
+    "lander-ddpg": Spec("Lunar Lander: DDPG with the paper's hyperparameters (table my-label)",
+                        lambda P, s, o: load_lander_rl("lander-ddpg", "paper", P, s), True,
+                        ("lander-ddpg", "paper"), env="lander"),
+    "lander-sb3": Spec("Lunar Lander: stable-baselines3 PPO with rl-zoo's LunarLanderContinuous hyperparameters",
+                       lambda P, s, o: load_lander_rl("lander-sb3", "ppo", P, s), True,
+                       ("lander-sb3", "ppo"), env="lander"),
 }
 
 

@@ -124,6 +124,15 @@ def test_evaluate_refuses_bad_input(capsys, args, message):
     assert "Traceback" not in err
 
 
+def test_evaluate_plays_lander_controllers_on_the_lander(capsys):
+    code, out, err = _main(capsys, "evaluate", "lander-heuristic", "--episodes", "2", "--profile", "quick",
+                           "--json")
+    assert code == 0, err
+    out = json.loads(out)
+    assert out["controller"] == "lander-heuristic" and 0 <= out["success_rate"] <= 1
+    assert out["mean_return"] > 100  # Gymnasium's heuristic lands: a pendulum game could not score this
+
+
 def test_evaluate_prints_json(capsys):
     code, out, err = _main(capsys, "evaluate", "el-lqr", "--episodes", "2", "--profile", "quick", "--json")
     assert code == 0, err

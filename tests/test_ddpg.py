@@ -92,3 +92,25 @@ def test_ddpg_controllers_load_and_train_once(tiny_profile, data_dir, monkeypatc
     np.testing.assert_array_equal(c.act(obs), again.act(obs))
     with pytest.raises(ValueError, match="(?i)unknown ddpg variant 'td3'"):
         registry.load_ddpg("td3", "tiny", 0)
+
+
+def test_the_lander_config_is_the_paper_table_on_another_environment():
+    paper_cfg, lander_cfg = ddpg.DDPGConfig(), ddpg.LanderDDPGConfig()
+    assert lander_cfg.to_dict() == paper_cfg.to_dict()  # the environment is the class, not a field
+    assert "env" not in paper_cfg.to_dict() and (paper_cfg.env, lander_cfg.env) == ("pendulum", "lander")
+    actor = ddpg.Actor((8, 8), obs_dim=8, act_dim=2)
+    policy = ddpg.DDPGPolicy(actor, lander_cfg, {}, 0.0, 0)
+    out = policy.act(np.zeros(8, np.float32))
+    assert out.shape == (2,) and out.dtype == np.float32 and np.all(np.abs(out) <= 1)
+    with pytest.raises(ValueError, match=r"expected an observation of shape \(8,\), got \(3,\)"):
+        policy.act(np.zeros(3))
+
+
+def test_ddpg_trains_on_the_lander_without_bootstrapping_through_the_end():
+    cfg = ddpg.LanderDDPGConfig(total_steps=120, learning_starts=60, eval_every=120, eval_games=1,
+                                hidden=(16, 16), batch_size=16)
+    policy = ddpg.train_ddpg(cfg, seed=0)
+    assert policy.history["eval_steps"] == [120] and len(policy.history["episode_returns"]) >= 1
+    again = ddpg.train_ddpg(cfg, seed=0)
+    obs = np.zeros(8, np.float32)
+    np.testing.assert_array_equal(policy.act(obs), again.act(obs))  # same seed, same policy

@@ -20,10 +20,16 @@ def _zero_torque(obs):
 def test_names_are_the_books():
     assert registry.names() == ["dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc",
                                 "dkrc-state-kept-lqr", "dkrc-mpc", "dkrc-linear-mpc", "dkrc-local-mpc", "el-mpc",
-                                "el-lqr", "optimal", "ddpg", "sb3-ddpg"]
+                                "el-lqr", "optimal", "ddpg", "sb3-ddpg", "lander-dkrc-faithful-mpc",
+                                "lander-dkrc-mpc", "lander-dkrc-linear-mpc", "lander-heuristic", "lander-ddpg",
+                                "lander-sb3"]
     learned = {n for n in registry.names() if registry.CONTROLLERS[n].learned}
     assert learned == {"dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc", "dkrc-state-kept-lqr",
-                       "dkrc-mpc", "dkrc-linear-mpc", "dkrc-local-mpc", "ddpg", "sb3-ddpg"}
+                       "dkrc-mpc", "dkrc-linear-mpc", "dkrc-local-mpc", "ddpg", "sb3-ddpg",
+                       "lander-dkrc-faithful-mpc", "lander-dkrc-mpc", "lander-dkrc-linear-mpc", "lander-ddpg",
+                       "lander-sb3"}
+    assert {n for n in registry.names() if registry.CONTROLLERS[n].env == "lander"} == \
+        {n for n in registry.names() if n.startswith("lander-")}
 
 
 def test_load_refuses_unknown_names_profiles_and_bad_seeds():

@@ -72,3 +72,17 @@ def test_action_noise_std_is_the_configs_not_doubled(monkeypatch):
 def test_train_refuses_a_ddpg_config():
     with pytest.raises(TypeError, match="cfg must be an SB3Config, got DDPGConfig"):
         sb3.train_sb3_ddpg(ddpg.DDPGConfig(), seed=0)
+
+
+def test_the_lander_ppo_config_is_rl_zoos_and_refuses_partial_rollouts():
+    cfg = sb3.SB3LanderConfig()
+    assert (cfg.n_envs, cfg.n_steps, cfg.batch_size, cfg.gae_lambda, cfg.gamma, cfg.n_epochs, cfg.ent_coef) == \
+        (16, 1024, 64, 0.98, 0.999, 4, 0.01)
+    assert cfg.env == "lander" and "env" not in cfg.to_dict()
+    with pytest.raises(ValueError, match="total_steps must be a multiple of n_envs \\* n_steps = 16384"):
+        sb3.SB3LanderConfig(total_steps=20_000)
+    actor = cfg.make_actor()
+    out = actor(__import__("torch").full((8,), 100.0))
+    assert out.shape == (2,) and float(out.abs().max()) <= 1.0
+    with pytest.raises(TypeError, match="cfg must be an SB3LanderConfig"):
+        sb3.train_sb3_lander(sb3.SB3Config(), seed=0)

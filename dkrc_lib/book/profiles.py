@@ -57,6 +57,27 @@ class Profile(Config):
     """Torques the optimum's one-step look-ahead chooses among."""
     episode_steps: int = 200
     """Steps of one game (Gymnasium's time limit)."""
+    # -- the Lunar Lander (chapter 7) --
+    lander_games: int = 200
+    """Exploratory games whose transitions train lander-dkrc-mpc's model (about 90 transitions each)."""
+    lander_faithful_games: int = 20
+    """Exploratory games of the faithful lander DKRC (the DKRC paper: 5 games, 1,876 samples)."""
+    lander_bilinear_steps: int = 250
+    """Gradient steps of lander-dkrc-mpc's bilinear lifted model."""
+    lander_dkrc_epochs: int = 70
+    """Epochs of the faithful lander DKRC (the paper: 70)."""
+    lander_ddpg_steps: int = 20_000
+    """Environment steps of lander-ddpg (the paper: 5e4; cut to fit the chapter's 15 minutes)."""
+    lander_sb3_steps: int = 196_608
+    """Environment steps of lander-sb3 (PPO; 12 whole rollouts of 16 x 1024 steps; rl-zoo: 1e6)."""
+    lander_eval_games: int = 100
+    """Evaluation games of each lander controller and training seed."""
+    lander_train_seeds: int = 5
+    """Training seeds of the lander's DKRC controllers."""
+    lander_rl_seeds: int = 1
+    """Training seeds of lander-ddpg and lander-sb3 (each costs minutes per seed)."""
+    lander_ablation_games: int = 10
+    """Games of each row of the lander's ablation."""
 
     def __post_init__(self):
         for name in ("n_eval_episodes", "n_train_seeds", "dkrc_transitions", "dkrc_epochs", "bilinear_steps", "ddpg_steps",
@@ -66,6 +87,12 @@ class Profile(Config):
         check_int("sweep_episodes", self.sweep_episodes)
         if self.sweep_engine not in ("serial", "ray"):
             raise ValueError(f"sweep_engine must be 'serial' or 'ray', got {self.sweep_engine!r}")
+        for name in ("lander_games", "lander_faithful_games", "lander_bilinear_steps", "lander_dkrc_epochs",
+                     "lander_ddpg_steps", "lander_sb3_steps", "lander_eval_games", "lander_train_seeds",
+                     "lander_rl_seeds", "lander_ablation_games"):
+            check_int(name, getattr(self, name))
+        if self.lander_sb3_steps % 16_384:
+            raise ValueError(f"lander_sb3_steps must be whole PPO rollouts of 16 x 1024 steps, got {self.lander_sb3_steps}")
         for name in ("dp_actions", "dp_policy_actions"):
             check_int(name, getattr(self, name), minimum=2)
         if len(self.dp_grid) != 2:
@@ -92,6 +119,16 @@ PROFILES: dict[str, Profile] = {
         angle_step_deg=10,
         sweep_engine="serial",
         sweep_episodes=2,
+        lander_games=30,
+        lander_faithful_games=10,
+        lander_bilinear_steps=20,
+        lander_dkrc_epochs=3,
+        lander_ddpg_steps=400,
+        lander_sb3_steps=16_384,
+        lander_eval_games=3,
+        lander_train_seeds=1,
+        lander_rl_seeds=1,
+        lander_ablation_games=2,
     ),
     "paper": Profile(
         name="paper",

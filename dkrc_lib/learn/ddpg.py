@@ -14,6 +14,10 @@ step stores one transition and makes one update on a random mini-batch of N:
 The reward is the environment's, minus the cost of eq. reward. Pendulum-v1 never
 terminates; its 200-step time limit is a truncation, so the target bootstraps
 through it.
+
+The same code trains on the Lunar Lander (chapter 7) with a :class:`LanderDDPGConfig` (the
+paper's table again; 8 observations, 2 actions in [-1, 1]); there a game can end (landing,
+crash), and the target does not bootstrap through such an end.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -28,15 +33,22 @@ from torch import nn
 
 from .. import artifacts
 from ..config import Config, check_choice, check_int, check_positive, check_seed
-from ..envs import MAX_TORQUE, make_pendulum
+from ..envs import LANDER_ACT, LANDER_OBS, MAX_TORQUE, make_lander, make_pendulum, play
 from .nets import mlp, use_one_thread
 
-__all__ = ["DDPGConfig", "PAPER_TABLE", "ReplayBuffer", "Actor", "Critic", "OUNoise", "train_ddpg", "DDPGPolicy"]
+__all__ = ["DDPGConfig", "LanderDDPGConfig", "ENV_SPECS", "PAPER_TABLE", "ReplayBuffer", "Actor", "Critic",
+           "OUNoise", "train_ddpg", "DDPGPolicy"]
+
+ENV_SPECS = {"pendulum": (3, 1, MAX_TORQUE), "lander": (LANDER_OBS, LANDER_ACT, 1.0)}
+"""Per environment: observation size, action size, and the action's scale (action = scale * mu(x))."""
 
 
 @dataclass(frozen=True)
 class DDPGConfig(Config):
     """Everything that defines one DDPG run. The defaults are the paper's table (my-label)."""
+
+    env: ClassVar[str] = "pendulum"
+    """The environment it trains on (:data:`ENV_SPECS`): a property of the class, not a field."""
 
     total_steps: int = 50_000
     """Environment steps, one update each (the paper's "5e4 training epochs", read as steps)."""
@@ -82,6 +94,13 @@ class DDPGConfig(Config):
         check_choice("noise", self.noise, ("ou", "gaussian"))
 
 
+@dataclass(frozen=True)
+class LanderDDPGConfig(DDPGConfig):
+    """The paper's DDPG table on the Lunar Lander (chapter 7): the same fields and defaults."""
+
+    env: ClassVar[str] = "lander"
+
+
 PAPER_TABLE = {"total_steps": "ddpg_epochs", "buffer_size": "ddpg_buffer_size", "batch_size": "ddpg_batch_size",
                "gamma": "ddpg_gamma", "tau": "ddpg_tau", "actor_lr": "ddpg_actor_lr", "critic_lr": "ddpg_critic_lr"}
 """Which :class:`DDPGConfig` field is which value of the paper's table (names in ``data/paper/values.json``)."""
@@ -96,24 +115,26 @@ class ReplayBuffer:
         self.u = np.zeros((capacity, act_dim), np.float32)
         self.r = np.zeros((capacity, 1), np.float32)
         self.x1 = np.zeros((capacity, obs_dim), np.float32)
+        self.done = np.zeros((capacity, 1), np.float32)
 
-    def add(self, x, u, r, x1) -> None:
+    def add(self, x, u, r, x1, done: bool = False) -> None:
         i = self._next
-        self.x[i], self.u[i], self.r[i], self.x1[i] = x, u, r, x1
+        self.x[i], self.u[i], self.r[i], self.x1[i], self.done[i] = x, u, r, x1, float(done)
         self._next = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
 
-    def sample(self, n: int, rng: np.random.Generator):
+    def sample(self, n: int, rng: np.random.Generator, with_done: bool = False):
         idx = rng.integers(0, self.size, size=n)
-        return tuple(torch.as_tensor(a[idx]) for a in (self.x, self.u, self.r, self.x1))
+        arrays = (self.x, self.u, self.r, self.x1, self.done) if with_done else (self.x, self.u, self.r, self.x1)
+        return tuple(torch.as_tensor(a[idx]) for a in arrays)
 
 
 class Actor(nn.Module):
-    """mu(x): observation -> action in [-1, 1] (tanh); the torque is 2 * action."""
+    """mu(x): observation -> action in [-1, 1] (tanh); the pendulum's torque is 2 * action."""
 
-    def __init__(self, hidden=(400, 300)):
+    def __init__(self, hidden=(400, 300), obs_dim: int = 3, act_dim: int = 1):
         super().__init__()
-        self.net = mlp([3, *hidden, 1], nn.ReLU, nn.Tanh())
+        self.net = mlp([obs_dim, *hidden, act_dim], nn.ReLU, nn.Tanh())
 
     def forward(self, x):
         return self.net(x)
@@ -122,9 +143,9 @@ class Actor(nn.Module):
 class Critic(nn.Module):
     """Q(x, u): observation and action -> value."""
 
-    def __init__(self, hidden=(400, 300)):
+    def __init__(self, hidden=(400, 300), obs_dim: int = 3, act_dim: int = 1):
         super().__init__()
-        self.net = mlp([4, *hidden, 1], nn.ReLU)
+        self.net = mlp([obs_dim + act_dim, *hidden, 1], nn.ReLU)
 
     def forward(self, x, u):
         return self.net(torch.cat([x, u], dim=-1))
@@ -152,21 +173,32 @@ def _soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
 
 
 def _config_classes() -> dict:
-    from .sb3 import SB3Config
+    from .sb3 import SB3Config, SB3LanderConfig
 
-    return {"DDPGConfig": DDPGConfig, "SB3Config": SB3Config}
+    return {"DDPGConfig": DDPGConfig, "LanderDDPGConfig": LanderDDPGConfig, "SB3Config": SB3Config,
+            "SB3LanderConfig": SB3LanderConfig}
+
+
+def make_actor(cfg) -> nn.Module:
+    """The actor network of a configuration: its own (``cfg.make_actor()``), else :class:`Actor`."""
+    if hasattr(cfg, "make_actor"):
+        return cfg.make_actor()
+    obs_dim, act_dim, _ = ENV_SPECS[cfg.env]
+    return Actor(cfg.hidden, obs_dim, act_dim)
 
 
 class DDPGPolicy:
-    """The trained actor as a controller: ``act(obs) = 2 * mu(obs)``.
+    """The trained actor as a controller: ``act(obs) = scale * mu(obs)`` (the pendulum: 2 * mu(obs)).
 
-    ``cfg`` is the configuration it was trained with: a :class:`DDPGConfig`, or an
-    :class:`~dkrc_lib.learn.sb3.SB3Config` for a stable-baselines3 agent.
+    ``cfg`` is the configuration it was trained with: a :class:`DDPGConfig` (or
+    :class:`LanderDDPGConfig`), or an :class:`~dkrc_lib.learn.sb3.SB3Config` (or
+    :class:`~dkrc_lib.learn.sb3.SB3LanderConfig`) for a stable-baselines3 agent.
     """
 
-    def __init__(self, actor: Actor, cfg, history: dict, train_seconds: float, seed: int):
+    def __init__(self, actor: nn.Module, cfg, history: dict, train_seconds: float, seed: int):
         self.actor, self.cfg, self.history, self.train_seconds, self.seed = actor.eval(), cfg, history, train_seconds, seed
         self.train_samples = cfg.total_steps
+        self.obs_dim, self.act_dim, self.scale = ENV_SPECS[cfg.env]
 
     def reset(self):
         pass
@@ -174,10 +206,12 @@ class DDPGPolicy:
     @torch.no_grad()
     def act(self, obs) -> np.ndarray:
         obs = np.asarray(obs, dtype=np.float32)
-        if obs.shape != (3,):
-            raise ValueError(f"expected an observation of shape (3,), got {obs.shape}")
+        if obs.shape != (self.obs_dim,):
+            raise ValueError(f"expected an observation of shape ({self.obs_dim},), got {obs.shape}")
         a = self.actor(torch.as_tensor(obs))
-        return (MAX_TORQUE * a.numpy()).astype(np.float32).reshape(1)
+        if self.cfg.env == "pendulum":
+            return (MAX_TORQUE * a.numpy()).astype(np.float32).reshape(1)
+        return np.clip(self.scale * a.numpy(), -1.0, 1.0).astype(np.float32).reshape(self.act_dim)
 
     def save(self, stem: str | Path) -> Path:
         tensors = {f"actor.{k}": v for k, v in self.actor.state_dict().items()}
@@ -203,24 +237,30 @@ class DDPGPolicy:
         tensors, meta = artifacts.load_tensors(stem, "ddpg", expect=expect)
         try:
             cfg = _config_classes()[meta["config_class"]].from_dict(meta["config"])
-            actor = Actor(cfg.hidden)
+            actor = make_actor(cfg)
             actor.load_state_dict({k[len("actor."):]: v for k, v in tensors.items()})
         except (KeyError, RuntimeError, ValueError, TypeError) as err:
             raise artifacts.ArtifactError(f"{stem}: the artifact does not fit its config: {err}") from None
         return cls(actor, cfg, meta["history"], meta["train_seconds"], meta["seed"])
 
 
-def _greedy_return(actor: Actor, starts: list[int]) -> float:
+def _greedy_return(actor: Actor, starts: list[int], cfg=None) -> float:
     from ..evaluate.rollouts import rollout
 
-    policy = DDPGPolicy(actor, DDPGConfig(), {}, 0.0, 0)
-    out = float(np.mean([rollout(policy, seed=s).ret for s in starts]))
+    cfg = DDPGConfig() if cfg is None else cfg
+    policy = DDPGPolicy(actor, cfg, {}, 0.0, 0)
+    if cfg.env == "pendulum":
+        out = float(np.mean([rollout(policy, seed=s).ret for s in starts]))
+    else:
+        env = make_lander()
+        out = float(np.mean([play(policy, s, env).ret for s in starts]))
     actor.train()
     return out
 
 
 def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> DDPGPolicy:
-    """Train DDPG on Pendulum-v1; returns the greedy policy and its history.
+    """Train DDPG on Pendulum-v1 (on the lander with a :class:`LanderDDPGConfig`); returns the greedy
+    policy and its history.
 
     ``history`` holds ``episode_steps``/``episode_returns`` (the training games,
     noise included) and ``eval_steps``/``eval_returns`` (the greedy policy on fixed
@@ -235,15 +275,18 @@ def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> DDPGPo
     torch.manual_seed(seed)
     rng = np.random.default_rng([seed, 0xDD96])
     start = time.perf_counter()
-    env = make_pendulum(seed=seed)
-    actor, critic = Actor(cfg.hidden), Critic(cfg.hidden)
-    actor_t, critic_t = Actor(cfg.hidden), Critic(cfg.hidden)
+    lander = cfg.env == "lander"
+    obs_dim, act_dim, scale = ENV_SPECS[cfg.env]
+    env = make_lander(seed=seed) if lander else make_pendulum(seed=seed)
+    actor, critic = Actor(cfg.hidden, obs_dim, act_dim), Critic(cfg.hidden, obs_dim, act_dim)
+    actor_t, critic_t = Actor(cfg.hidden, obs_dim, act_dim), Critic(cfg.hidden, obs_dim, act_dim)
     actor_t.load_state_dict(actor.state_dict())
     critic_t.load_state_dict(critic.state_dict())
     opt_a = torch.optim.Adam(actor.parameters(), lr=cfg.actor_lr)
     opt_c = torch.optim.Adam(critic.parameters(), lr=cfg.critic_lr)
-    buffer = ReplayBuffer(min(cfg.buffer_size, cfg.total_steps))
-    noise = OUNoise(cfg.noise_sigma, cfg.ou_theta, rng)
+    buffer = ReplayBuffer(min(cfg.buffer_size, cfg.total_steps), obs_dim, act_dim)
+    noise = OUNoise(cfg.noise_sigma, cfg.ou_theta, rng) if not lander else \
+        [OUNoise(cfg.noise_sigma, cfg.ou_theta, rng) for _ in range(act_dim)]
     eval_starts = curve_starts(cfg.eval_games, seed)
     history = {"episode_steps": [], "episode_returns": [], "eval_steps": [], "eval_returns": [], "critic_loss": []}
     obs, _ = env.reset(seed=seed)
@@ -251,27 +294,38 @@ def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> DDPGPo
     for step in tqdm(range(1, cfg.total_steps + 1), desc="DDPG steps", disable=not progress, leave=False):
         # act: the actor plus exploration noise (uniform actions before learning starts)
         if step <= cfg.learning_starts:
-            a = rng.uniform(-1, 1, size=1)
+            a = rng.uniform(-1, 1, size=act_dim)
         else:
             with torch.no_grad():
                 a = actor(torch.as_tensor(obs)).numpy()
-            n = noise() if cfg.noise == "ou" else cfg.noise_sigma * rng.normal()
+            if not lander:
+                n = noise() if cfg.noise == "ou" else cfg.noise_sigma * rng.normal()
+            else:
+                n = np.array([k() for k in noise]) if cfg.noise == "ou" else cfg.noise_sigma * rng.normal(size=act_dim)
             a = np.clip(a + n, -1, 1)
-        obs1, r, terminated, truncated, _ = env.step((MAX_TORQUE * a).astype(np.float32))
-        buffer.add(obs, a, r, obs1)  # Pendulum-v1 never terminates: every target bootstraps
+        obs1, r, terminated, truncated, _ = env.step((scale * a).astype(np.float32))
+        # Pendulum-v1 never terminates: every target bootstraps; a lander's game can end
+        buffer.add(obs, a, r, obs1, terminated)
         ep_return += r
         obs = obs1
         if terminated or truncated:
             history["episode_steps"].append(step)
             history["episode_returns"].append(float(ep_return))
             obs, _ = env.reset()
-            noise.reset()
+            for k in (noise if lander else [noise]):
+                k.reset()
             ep_return = 0.0
         if step > cfg.learning_starts and buffer.size >= cfg.batch_size:
-            x, u, rr, x1 = buffer.sample(cfg.batch_size, rng)
+            if lander:
+                x, u, rr, x1, done = buffer.sample(cfg.batch_size, rng, with_done=True)
+            else:
+                x, u, rr, x1 = buffer.sample(cfg.batch_size, rng)
             # critic: e_t = r_t + gamma Q'(x_{t+1}, mu'(x_{t+1})) - Q(x_t, u_t)   (eq. error_loss)
             with torch.no_grad():
-                target = rr + cfg.gamma * critic_t(x1, actor_t(x1))
+                if lander:  # no bootstrap through the end of a game
+                    target = rr + cfg.gamma * (1.0 - done) * critic_t(x1, actor_t(x1))
+                else:
+                    target = rr + cfg.gamma * critic_t(x1, actor_t(x1))
             critic_loss = ((target - critic(x, u)) ** 2).mean()
             opt_c.zero_grad()
             critic_loss.backward()
@@ -287,7 +341,7 @@ def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> DDPGPo
             losses.append(critic_loss.item())
         if step % cfg.eval_every == 0 or step == cfg.total_steps:
             history["eval_steps"].append(step)
-            history["eval_returns"].append(_greedy_return(actor, eval_starts))
+            history["eval_returns"].append(_greedy_return(actor, eval_starts, cfg))
             history["critic_loss"].append(float(np.mean(losses)) if losses else float("nan"))
             losses = []
     history["critic_loss"] = [x if np.isfinite(x) else None for x in history["critic_loss"]]

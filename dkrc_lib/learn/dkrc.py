@@ -18,6 +18,10 @@ A decoder network, trained with the encoder on a reconstruction loss, maps
 (the state kept in the lifting, a multi-step prediction loss); ``DKRCConfig()``
 with no arguments is the faithful method, with this companion's data choices
 (20-step episodes from uniform starts, random torques).
+
+The code is the same for every system: the observation's size, the goal and the scale of the
+observation are arguments of :class:`Lift` and :func:`train_dkrc` (the pendulum's by default),
+the number of inputs is read off the data. The lander's models (chapter 7) are trained by it.
 """
 
 from __future__ import annotations
@@ -45,7 +49,11 @@ __all__ = [
     "ctrb_rank",
     "dkrc_losses",
     "prediction_error",
+    "PENDULUM_SCALE",
 ]
+
+PENDULUM_SCALE = np.array([1.0, 1.0, 1.0 / MAX_SPEED])
+"""The pendulum's observation scale: theta-dot enters the networks divided by its limit."""
 
 
 @dataclass(frozen=True)
@@ -102,22 +110,31 @@ class DKRCConfig(Config):
 
     @property
     def z_dim(self) -> int:
-        """Dimension of the lifted state z (N, plus 3 when the state is kept)."""
+        """Dimension of the pendulum's lifted state z (N, plus 3 when the state is kept); for another
+        system, :attr:`Lift.z_dim`."""
         return self.lift_dim + (3 if self.keep_state else 0)
 
 
 
 class Lift(nn.Module):
-    """Encoder psi_N (3 -> N, tanh MLP with a linear output) and decoder (z -> 3)."""
+    """Encoder psi_N (d -> N, tanh MLP with a linear output) and decoder (z -> d).
 
-    def __init__(self, cfg: DKRCConfig):
+    ``goal`` is x* (d values; the pendulum's upright by default) and ``scale`` multiplies the
+    observation before the networks (the pendulum's ``[1, 1, 1/8]`` by default).
+    """
+
+    def __init__(self, cfg: DKRCConfig, goal=GOAL_OBS, scale=PENDULUM_SCALE):
         super().__init__()
+        goal, scale = np.asarray(goal, dtype=np.float64), np.asarray(scale, dtype=np.float64)
+        if goal.ndim != 1 or scale.shape != goal.shape:
+            raise ValueError(f"goal {goal.shape} and scale {scale.shape} must be vectors of one length")
         self.cfg = cfg
-        self.psi = mlp([3, *cfg.hidden, cfg.lift_dim])
-        self.decoder = mlp([cfg.z_dim, *cfg.decoder_hidden, 3])
-        self.register_buffer("x_star", torch.tensor(GOAL_OBS, dtype=torch.float64))
-        # thetadot enters the networks divided by its limit
-        self.register_buffer("scale", torch.tensor([1.0, 1.0, 1.0 / MAX_SPEED], dtype=torch.float64))
+        self.d = d = goal.shape[0]
+        self.z_dim = cfg.lift_dim + (d if cfg.keep_state else 0)
+        self.psi = mlp([d, *cfg.hidden, cfg.lift_dim])
+        self.decoder = mlp([self.z_dim, *cfg.decoder_hidden, d])
+        self.register_buffer("x_star", torch.tensor(goal, dtype=torch.float64))
+        self.register_buffer("scale", torch.tensor(scale, dtype=torch.float64))
 
     def features(self, x: torch.Tensor) -> torch.Tensor:
         """psi_N(x)."""
@@ -148,8 +165,8 @@ def fit_lifted_model(z0, u, z1):
     G = W.T @ W
     V = z1.T @ W
     M = V @ torch.linalg.pinv(G)
-    n = z0.shape[1]
-    A, B = M[:, :n], M[:, n : n + 1]
+    n, m = z0.shape[1], u.shape[1]
+    A, B = M[:, :n], M[:, n : n + m]
     if is_np:
         A, B = A.numpy(), B.numpy()
     return A, B
@@ -163,30 +180,32 @@ def ctrb_rank(A: np.ndarray, B: np.ndarray) -> int:
 
 
 def _windows(data: Transitions, steps: int) -> tuple[np.ndarray, np.ndarray]:
-    """All windows of ``steps`` transitions: obs (W, steps+1, 3), u (W, steps, 1)."""
+    """All windows of ``steps`` transitions: obs (W, steps+1, d), u (W, steps, m)."""
     E, T = data.u.shape[:2]
+    d, m = data.obs.shape[2], data.u.shape[2]
     if steps > T:
         raise ValueError(f"pred_steps ({steps}) exceeds the episode length ({T})")
     idx = np.arange(T - steps + 1)
-    obs = np.stack([data.obs[:, i : i + steps + 1] for i in idx], axis=1).reshape(-1, steps + 1, 3)
-    u = np.stack([data.u[:, i : i + steps] for i in idx], axis=1).reshape(-1, steps, 1)
+    obs = np.stack([data.obs[:, i : i + steps + 1] for i in idx], axis=1).reshape(-1, steps + 1, d)
+    u = np.stack([data.u[:, i : i + steps] for i in idx], axis=1).reshape(-1, steps, m)
     return obs, u
 
 
 def dkrc_losses(lift: Lift, obs: torch.Tensor, u: torch.Tensor, cfg: DKRCConfig) -> dict[str, torch.Tensor]:
-    """The training losses on a batch of windows (obs: (b, S+1, 3), u: (b, S, 1))."""
+    """The training losses on a batch of windows (obs: (b, S+1, d), u: (b, S, m))."""
     b, S = u.shape[:2]
-    z = lift(obs.reshape(-1, 3)).reshape(b, S + 1, -1)
+    d = lift.d
+    z = lift(obs.reshape(-1, d)).reshape(b, S + 1, -1)
     z0, z1, u0 = z[:, 0], z[:, 1], u[:, 0]
     # L1 (eq. loss1): K = z1 z0^+ over the batch; the residual norm per sample
     K = z1.T @ torch.linalg.pinv(z0.T)
     l1 = (z1 - z0 @ K.T).norm(dim=1).mean()
     # L2: [A, B] by the normal equations, the rank deficit of ctrb(A, B), ||A||_1 + ||B||_1
     A, B = fit_lifted_model(z0, u0, z1)
-    rank_deficit = cfg.z_dim - ctrb_rank(A.detach().numpy(), B.detach().numpy())
+    rank_deficit = lift.z_dim - ctrb_rank(A.detach().numpy(), B.detach().numpy())
     norms = torch.linalg.matrix_norm(A, ord=1) + torch.linalg.matrix_norm(B, ord=1)
     l2 = cfg.rank_weight * torch.as_tensor(float(rank_deficit), dtype=z.dtype) + cfg.norm_weight * norms
-    recon = ((lift.decode(z.reshape(-1, z.shape[-1])) - obs.reshape(-1, 3)) ** 2).sum(-1).mean()
+    recon = ((lift.decode(z.reshape(-1, z.shape[-1])) - obs.reshape(-1, d)) ** 2).sum(-1).mean()
     total = l1 + l2 + cfg.recon_weight * recon
     out = {"L1": l1, "rank_deficit": torch.tensor(float(rank_deficit)), "norm_AB": norms, "L2": l2, "recon": recon,
            "z_norm": z0.detach().norm(dim=1).mean()}
@@ -198,9 +217,9 @@ def dkrc_losses(lift: Lift, obs: torch.Tensor, u: torch.Tensor, cfg: DKRCConfig)
             pred.append(zk)
         pred = torch.stack(pred, dim=1)
         if cfg.keep_state:
-            err = pred[..., :3] - (obs[:, 1:] - lift.x_star)
+            err = pred[..., :d] - (obs[:, 1:] - lift.x_star)
         else:
-            err = lift.decode(pred.reshape(-1, pred.shape[-1])).reshape(b, S, 3) - obs[:, 1:]
+            err = lift.decode(pred.reshape(-1, pred.shape[-1])).reshape(b, S, d) - obs[:, 1:]
         pred_loss = (err**2).sum(-1).mean()
         out["pred"] = pred_loss
         total = total + cfg.pred_weight * pred_loss
@@ -243,8 +262,23 @@ class DKRCModel:
         approximately x - x*: the paper's C applied to the shifted lift.
         """
         if self.cfg.keep_state:
-            return np.hstack([np.eye(3), np.zeros((3, self.cfg.lift_dim))])
+            return np.hstack([np.eye(self.d), np.zeros((self.d, self.cfg.lift_dim))])
         return self.C
+
+    @property
+    def d(self) -> int:
+        """Dimension of the observation."""
+        return self.lift.d
+
+    @property
+    def m(self) -> int:
+        """Number of inputs."""
+        return self.B.shape[1]
+
+    @property
+    def goal(self) -> np.ndarray:
+        """The goal observation x*."""
+        return self.lift.x_star.numpy().copy()
 
     @property
     def n_samples(self) -> int:
@@ -279,21 +313,26 @@ class DKRCModel:
         tensors, meta = artifacts.load_tensors(stem, "dkrc", expect=expect)
         try:
             cfg = DKRCConfig.from_dict(meta["config"])
-            lift = Lift(cfg).double()
+            lift = Lift(cfg, tensors["lift.x_star"].numpy(), tensors["lift.scale"].numpy()).double()
             lift.load_state_dict({k[len("lift."):]: v for k, v in tensors.items() if k.startswith("lift.")})
             A, B, C = (tensors[k].numpy() for k in ("A", "B", "C"))
             train = Transitions(tensors["train_obs"].numpy(), tensors["train_u"].numpy())
         except (KeyError, RuntimeError, ValueError, TypeError) as err:
             raise artifacts.ArtifactError(f"{stem}: the artifact does not fit its config: {err}") from None
-        n = cfg.z_dim
-        if A.shape != (n, n) or B.shape != (n, 1) or C.shape != (3, cfg.lift_dim):
+        n, d = lift.z_dim, lift.d
+        if A.shape != (n, n) or B.ndim != 2 or B.shape[0] != n or C.shape != (d, cfg.lift_dim) \
+                or train.obs.shape[2] != d or train.u.shape[2] != B.shape[1]:
             raise artifacts.ArtifactError(f"{stem}: matrix shapes {A.shape}, {B.shape}, {C.shape} do not fit z_dim {n}")
         lift.eval()
         return cls(cfg, lift, A, B, C, train, meta["history"], meta["train_seconds"], meta["seed"])
 
 
-def train_dkrc(cfg: DKRCConfig, seed: int = 0, data: Transitions | None = None, progress: bool = False) -> DKRCModel:
-    """Collect data (unless given), train the lift, and fit the final lifted model.
+def train_dkrc(cfg: DKRCConfig, seed: int = 0, data: Transitions | None = None, goal=GOAL_OBS,
+               scale=PENDULUM_SCALE, progress: bool = False) -> DKRCModel:
+    """Collect the pendulum's data (unless given), train the lift, and fit the final lifted model.
+
+    ``goal`` and ``scale`` describe the observation (the pendulum's by default); with ``data``
+    of another system (obs (E, T+1, d), u (E, T, m)) the same code learns its model.
 
     Notes
     -----
@@ -314,8 +353,10 @@ def train_dkrc(cfg: DKRCConfig, seed: int = 0, data: Transitions | None = None, 
     start = time.perf_counter()
     if data is None:
         data = collect_transitions(cfg.n_transitions, cfg.episode_steps, seed, cfg.starts)
+    if data.obs.shape[2] != len(np.asarray(goal)):
+        raise ValueError(f"the goal has {len(np.asarray(goal))} values, the observations {data.obs.shape[2]}")
     train, val = data.split(cfg.val_fraction, seed)
-    lift = Lift(cfg).double()
+    lift = Lift(cfg, goal, scale).double()
     opt = torch.optim.Adam(lift.parameters(), lr=cfg.lr)
     w_obs, w_u = (torch.as_tensor(a) for a in _windows(train, cfg.pred_steps))
     v_obs, v_u = (torch.as_tensor(a) for a in _windows(val, cfg.pred_steps))
@@ -364,8 +405,9 @@ def prediction_error(model: DKRCModel, data: Transitions, horizons) -> dict[int,
     """Mean error of the lifted model's open-loop prediction of the state, k steps ahead.
 
     For every episode and start t, the model is rolled k steps from z(x_t) under
-    the recorded torques and its output ``C_z z + x*`` compared with the observed
-    x_{t+k}; the error is the Euclidean norm in ``[cos th, sin th, thdot]``.
+    the recorded inputs and its output ``C_z z + x*`` compared with the observed
+    x_{t+k}; the error is the Euclidean norm in the observation's coordinates (for the
+    pendulum ``[cos th, sin th, thdot]``).
     """
     horizons = sorted({check_int("horizon", h) for h in horizons})
     if not horizons:
@@ -374,14 +416,16 @@ def prediction_error(model: DKRCModel, data: Transitions, horizons) -> dict[int,
     kmax = horizons[-1]
     if kmax > T:
         raise ValueError(f"horizon {kmax} exceeds the episode length {T}")
+    d, m = data.obs.shape[2], data.u.shape[2]
     starts = np.arange(0, T - kmax + 1)
-    z = model.lift_obs(data.obs[:, starts].reshape(-1, 3))
-    u = np.stack([data.u[:, s : s + kmax, 0] for s in starts], axis=1).reshape(-1, kmax)
-    truth = np.stack([data.obs[:, s + 1 : s + kmax + 1] for s in starts], axis=1).reshape(-1, kmax, 3)
+    z = model.lift_obs(data.obs[:, starts].reshape(-1, d))
+    u = np.stack([data.u[:, s : s + kmax] for s in starts], axis=1).reshape(-1, kmax, m)
+    truth = np.stack([data.obs[:, s + 1 : s + kmax + 1] for s in starts], axis=1).reshape(-1, kmax, d)
+    goal = getattr(model, "goal", GOAL_OBS)  # a model without one is the pendulum's
     out = {}
     for k in range(1, kmax + 1):
-        z = z @ model.A.T + u[:, k - 1 : k] @ model.B.T
+        z = z @ model.A.T + u[:, k - 1] @ model.B.T
         if k in horizons:
-            pred = z @ model.C_z.T + GOAL_OBS
+            pred = z @ model.C_z.T + goal
             out[k] = float(np.linalg.norm(pred - truth[:, k - 1], axis=1).mean())
     return out

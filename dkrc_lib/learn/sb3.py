@@ -10,26 +10,38 @@ action noise in its scaled action space [-1, 1], so the std is 0.1 there
 The trained actor is copied into :class:`dkrc_lib.learn.ddpg.Actor` (the same
 Linear-ReLU-Linear-ReLU-Linear-tanh network) and saved as safetensors: SB3's own
 zip format unpickles on load, which this project does not do.
+
+On the Lunar Lander (chapter 7) the agent is SB3's PPO with rl-baselines3-zoo's hyperparameters
+for LunarLanderContinuous-v2 (``hyperparams/ppo.yml``): 16 environments, n_steps 1024, batch 64,
+gae_lambda 0.98, gamma 0.999, 4 epochs, entropy coefficient 0.01, SB3's defaults otherwise (the
+policy a tanh MLP 64-64, learning rate 3e-4, clip 0.2), 10^6 steps in rl-zoo. rl-zoo's off-policy
+agents (DDPG, TD3, SAC with 400-300 networks and batch 256) cost about 30 ms per step on one core
+here, too much for the paper profile's budget; PPO's update is about ten times cheaper per step.
+Its greedy policy (the mean of its Gaussian, clipped to [-1, 1]) is copied into a :class:`PPOActor`.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
+from torch import nn
 
 from ..config import Config, check_int, check_positive, check_seed
 from .ddpg import Actor, DDPGPolicy
-from .nets import use_one_thread
+from .nets import mlp, use_one_thread
 
-__all__ = ["SB3Config", "train_sb3_ddpg", "actor_from_sb3"]
+__all__ = ["SB3Config", "train_sb3_ddpg", "actor_from_sb3", "SB3LanderConfig", "PPOActor", "train_sb3_lander"]
 
 
 @dataclass(frozen=True)
 class SB3Config(Config):
     """Everything that defines one SB3 DDPG run. The defaults are rl-zoo's for Pendulum-v1."""
+
+    env: ClassVar[str] = "pendulum"
 
     total_steps: int = 20_000
     """Environment steps (rl-zoo: 20,000)."""
@@ -122,3 +134,110 @@ def train_sb3_ddpg(cfg: SB3Config, seed: int = 0, progress: bool = False) -> DDP
         history["eval_returns"].append(float(np.mean([rollout(policy, seed=s).ret for s in eval_starts])))
     bar.close()
     return DDPGPolicy(actor_from_sb3(model, cfg.hidden), cfg, history, time.perf_counter() - start, seed)
+
+
+@dataclass(frozen=True)
+class SB3LanderConfig(Config):
+    """One SB3 PPO run on the Lunar Lander; the defaults are rl-zoo's (``ppo.yml``,
+    LunarLanderContinuous-v2) except ``total_steps`` (rl-zoo: 10^6), which the profile sets."""
+
+    env: ClassVar[str] = "lander"
+
+    total_steps: int = 1_015_808
+    """Environment steps, a whole number of rollouts of n_envs * n_steps (rl-zoo: 10^6; here 62 rollouts)."""
+    n_envs: int = 16
+    n_steps: int = 1024
+    batch_size: int = 64
+    gae_lambda: float = 0.98
+    gamma: float = 0.999
+    n_epochs: int = 4
+    ent_coef: float = 0.01
+    learning_rate: float = 3e-4
+    """SB3's default."""
+    net_arch: tuple[int, ...] = (64, 64)
+    """SB3's default MlpPolicy (tanh)."""
+    eval_every: int = 65_536
+    """Evaluate the greedy policy every so many steps (a multiple of a rollout; the learning curve)."""
+    eval_games: int = 5
+    """Games of each evaluation (fixed starts that are not the book's evaluation games)."""
+
+    def __post_init__(self):
+        for name in ("total_steps", "n_envs", "n_steps", "batch_size", "n_epochs", "eval_every", "eval_games"):
+            check_int(name, getattr(self, name))
+        for width in self.net_arch:
+            check_int("net_arch", width)
+        rollout = self.n_envs * self.n_steps
+        for name in ("total_steps", "eval_every"):
+            if getattr(self, name) % rollout:
+                raise ValueError(f"{name} must be a multiple of n_envs * n_steps = {rollout}, got {getattr(self, name)}")
+        if not 0 < check_positive("gamma", self.gamma) < 1 or not 0 < check_positive("gae_lambda", self.gae_lambda) <= 1:
+            raise ValueError("gamma must be in (0, 1) and gae_lambda in (0, 1]")
+        check_positive("learning_rate", self.learning_rate)
+        check_positive("ent_coef", self.ent_coef, allow_zero=True)
+
+    @property
+    def hidden(self) -> tuple[int, ...]:
+        return tuple(self.net_arch)
+
+    def make_actor(self) -> "PPOActor":
+        """The network of its greedy policy."""
+        return PPOActor(self.net_arch)
+
+
+class PPOActor(nn.Module):
+    """PPO's greedy policy: the mean of its Gaussian, a tanh MLP 8 -> ... -> 2, clipped to [-1, 1]."""
+
+    def __init__(self, hidden=(64, 64), obs_dim: int = 8, act_dim: int = 2):
+        super().__init__()
+        self.net = mlp([obs_dim, *hidden, act_dim], nn.Tanh)
+
+    def forward(self, x):
+        return torch.clamp(self.net(x), -1.0, 1.0)
+
+
+def _ppo_actor(model, cfg: SB3LanderConfig) -> PPOActor:
+    actor = PPOActor(cfg.net_arch)
+    layers = [m for m in model.policy.mlp_extractor.policy_net if isinstance(m, nn.Linear)]
+    layers.append(model.policy.action_net)
+    ours = [m for m in actor.net if isinstance(m, nn.Linear)]
+    with torch.no_grad():
+        for dst, src in zip(ours, layers, strict=True):
+            dst.weight.copy_(src.weight)
+            dst.bias.copy_(src.bias)
+    return actor.eval()
+
+
+def train_sb3_lander(cfg: SB3LanderConfig, seed: int = 0, progress: bool = False) -> DDPGPolicy:
+    """Train SB3 PPO on the lander; its greedy policy as a :class:`DDPGPolicy` (``policy.cfg`` is ``cfg``)."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from tqdm import tqdm
+
+    from ..envs import make_lander, play
+    from ..evaluate.rollouts import curve_starts
+
+    if not isinstance(cfg, SB3LanderConfig):
+        raise TypeError(f"cfg must be an SB3LanderConfig, got {type(cfg).__name__}")
+    seed = check_seed(seed)
+    use_one_thread()
+    torch.manual_seed(seed)
+    start = time.perf_counter()
+    venv = make_vec_env(lambda: make_lander(), n_envs=cfg.n_envs, seed=seed)
+    model = PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, gae_lambda=cfg.gae_lambda,
+                gamma=cfg.gamma, n_epochs=cfg.n_epochs, ent_coef=cfg.ent_coef, learning_rate=cfg.learning_rate,
+                policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, device="cpu", verbose=0)
+    eval_starts = curve_starts(cfg.eval_games, seed)
+    env = make_lander()
+    history = {"eval_steps": [], "eval_returns": []}
+    done = 0
+    bar = tqdm(total=cfg.total_steps, desc="SB3 PPO steps", disable=not progress, leave=False)
+    while done < cfg.total_steps:
+        chunk = min(cfg.eval_every, cfg.total_steps - done)
+        model.learn(total_timesteps=chunk, reset_num_timesteps=False, progress_bar=False)
+        done += chunk
+        bar.update(chunk)
+        policy = DDPGPolicy(_ppo_actor(model, cfg), cfg, {}, 0.0, seed)
+        history["eval_steps"].append(done)
+        history["eval_returns"].append(float(np.mean([play(policy, s, env).ret for s in eval_starts])))
+    bar.close()
+    return DDPGPolicy(_ppo_actor(model, cfg), cfg, history, time.perf_counter() - start, seed)

@@ -1,4 +1,4 @@
-"""Transitions of the pendulum: the data DKRC learns from, and how it is collected."""
+"""Transitions: the data DKRC learns from, and how it is collected (the pendulum's and the lander's)."""
 
 from __future__ import annotations
 
@@ -7,9 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import check_choice, check_int, check_seed
-from ..envs import MAX_SPEED, MAX_TORQUE, make_pendulum, set_state, state_to_obs
+from ..envs import MAX_SPEED, MAX_TORQUE, explore, flight_obs, make_pendulum, model_inputs, set_state, state_to_obs
 
-__all__ = ["STARTS", "Transitions", "collect_transitions"]
+__all__ = ["STARTS", "Transitions", "collect_transitions", "LANDER_CODINGS", "lander_windows",
+           "collect_lander_transitions"]
 
 STARTS = ("uniform", "reset")
 """How data-collection episodes start (see :func:`collect_transitions`)."""
@@ -86,3 +87,39 @@ def collect_transitions(n: int, episode_steps: int, seed: int, starts: str = "un
             obs[e, t + 1] = state_to_obs(th, thd)
     u = u.astype(np.float32).astype(np.float64)  # the torques as the environment applied them
     return Transitions(obs, u)
+
+
+LANDER_CODINGS = ("flight", "raw")
+"""How lander data are coded: ``"flight"`` (the observation :func:`~dkrc_lib.envs.flight_obs`, the
+inputs :func:`~dkrc_lib.envs.model_inputs`: this book's lander models) or ``"raw"`` (Gymnasium's 8
+observations and the actions as given: the paper's DKRC)."""
+
+
+def lander_windows(games, window: int = 20, tail: int = 3, coding: str = "flight") -> Transitions:
+    """Cut games ``[(obs (T+1, 8), actions (T, 2)), ...]`` into consecutive windows of ``window`` steps.
+
+    The last ``tail`` transitions of every game are left out (the impact that ends an exploratory
+    game: the body hitting the ground is no dynamics a model of the flight should learn), and so
+    is what remains of a game after its last whole window.
+    """
+    window = check_int("window", window)
+    tail = check_int("tail", tail, minimum=0)
+    check_choice("coding", coding, LANDER_CODINGS)
+    obs, u = [], []
+    for x, a in games:
+        xs = flight_obs(x) if coding == "flight" else np.asarray(x, float)
+        us = model_inputs(a) if coding == "flight" else np.asarray(a, float)
+        usable = len(a) - tail
+        for s in range(0, usable - window + 1, window):
+            obs.append(xs[s:s + window + 1])
+            u.append(us[s:s + window])
+    if len(obs) < 2:
+        raise ValueError(f"the games give {len(obs)} windows of {window} steps; at least two are needed")
+    return Transitions(np.array(obs), np.array(u))
+
+
+def collect_lander_transitions(games: int, seed: int, window: int = 20, tail: int = 3, coding: str = "flight",
+                               policy: str = "ou", sigma: float = 0.5, theta: float = 0.15) -> Transitions:
+    """Transitions of the lander from ``games`` exploratory games (:func:`~dkrc_lib.envs.explore`: an
+    Ornstein-Uhlenbeck process on each action, as in the DKRC paper), cut by :func:`lander_windows`."""
+    return lander_windows(explore(games, seed, policy=policy, sigma=sigma, theta=theta), window, tail, coding)
