@@ -52,3 +52,17 @@ def test_bad_layouts_and_oversized_animations_are_refused(monkeypatch):
     monkeypatch.setattr(animation, "MAX_BYTES", 10_000)
     with pytest.raises(ValueError, match="MB, more than .* lower max_frames"):
         animation.animate_games(_games(), 0.05, max_frames=10, dpi=30)
+
+
+def test_rendered_frames_play_side_by_side_and_a_short_game_holds_its_last_frame():
+    long = [np.full((20, 30, 3), i, np.uint8) for i in range(12)]
+    short = [np.zeros((20, 30, 3), np.uint8)] * 3
+    page = animation.animate_frames({"long": long, "short": short}, 0.02, "landing", max_frames=6)
+    assert page.count("data:image/png") == 6  # every 2nd of 12 steps
+    assert "font-awesome" not in page and 'alt="landing: animation of long, short"' in page
+    with pytest.raises(ValueError, match="has no frames"):
+        animation.animate_frames({"a": []}, 0.02)
+    with pytest.raises(ValueError, match="same shape"):
+        animation.animate_frames({"a": long, "b": [np.zeros((10, 30, 3), np.uint8)]}, 0.02)
+    with pytest.raises(ValueError, match="dt must be a positive"):
+        animation.animate_frames({"a": long}, 0.0)

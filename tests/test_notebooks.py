@@ -13,7 +13,7 @@ import browser
 from dkrc_lib.book import animation, ledger, paper, pipeline
 from report_page import table_rows
 
-ANIMATED = {"chapters/05_strategies.html", "chapters/06_robustness.html"}
+ANIMATED = {"chapters/05_strategies.html", "chapters/06_robustness.html", "chapters/07_lunar_lander.html"}
 """The pages that must show an animation of games."""
 NOT_OURS: set[str] = set()  # chapters exempt from the reader-first checks (none)
 

@@ -1,5 +1,8 @@
 """Animations of games for the book: pendulums side by side, playing offline in the static HTML.
 
+:func:`animate_frames` plays rendered frames instead (the Lunar Lander's ``rgb_array``
+renders), games side by side on one clock.
+
 :func:`animate_games` draws one pendulum per game (a rod from the pivot, ``theta = 0``
 upright, ``theta`` counted counter-clockwise), all on the same clock, and returns
 matplotlib's JavaScript animation (``FuncAnimation.to_jshtml``) as an HTML string to
@@ -16,7 +19,7 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["animate_games", "MAX_BYTES"]
+__all__ = ["animate_games", "animate_frames", "MAX_BYTES"]
 
 MAX_BYTES = 3_000_000
 """Largest animation the book embeds (bytes of HTML)."""
@@ -140,13 +143,93 @@ def animate_games(
             page = anim.to_jshtml(fps=fps, default_mode="once")
         finally:
             plt.close(fig)
+    text = alt if alt is not None else (f"{title}: " if title else "") + "animation of " + ", ".join(labels)
+    return _offline(page, text)
+
+
+def _offline(page: str, text: str) -> str:
+    """The player without its remote style sheet, with plain-character icons and an alt text;
+    refused when larger than :data:`MAX_BYTES`."""
     page = re.sub(r'<link rel="stylesheet"[^>]*font-awesome[^>]*>', "", page)
     for icon, char in _ICONS.items():
         page = page.replace(f'<i class="fa {icon}"></i>', f'<span aria-hidden="true">{char}</span>')
-    text = alt if alt is not None else (f"{title}: " if title else "") + "animation of " + ", ".join(labels)
     page = re.sub(r'<img id="(_anim_img[0-9a-f]+)">', lambda m: f'<img id="{m.group(1)}" alt="{_html.escape(text)}">',
                   page)
     if len(page.encode()) > MAX_BYTES:
         raise ValueError(f"the animation is {len(page.encode()) / 1e6:.1f} MB, more than {MAX_BYTES / 1e6:.0f} MB: "
                          "lower max_frames, dpi or panel_inches")
     return page
+
+
+def animate_frames(
+    games: Mapping[str, "list[np.ndarray]"],
+    dt: float,
+    title: str = "",
+    *,
+    max_frames: int = 100,
+    panel_inches: float = 3.0,
+    dpi: int = 60,
+    alt: str | None = None,
+) -> str:
+    """Rendered frames of games side by side on one clock; returns the HTML of the player.
+
+    ``games`` is ``{label: frames}``, each frame an image (h, w, 3) of the same size; a game
+    that ends sooner shows its last frame until the longest ends. Every k-th step is drawn,
+    k as small as keeps at most ``max_frames`` frames.
+
+    Raises
+    ------
+    ValueError
+        For no games, a game without frames, frames of different shapes, a non-positive
+        ``dt``, a bad ``max_frames``, or an animation larger than :data:`MAX_BYTES`.
+    """
+    import matplotlib
+
+    if not isinstance(games, Mapping) or not games:
+        raise ValueError("games must be a non-empty dict {label: frames}")
+    if not (isinstance(dt, (int, float)) and np.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+    if not isinstance(max_frames, int) or max_frames < 2:
+        raise ValueError(f"max_frames must be an integer >= 2, got {max_frames!r}")
+    labels, stacks = list(games), []
+    for label in labels:
+        frames = [np.asarray(f) for f in games[label]]
+        if not frames:
+            raise ValueError(f"the game {label!r} has no frames")
+        if any(f.ndim != 3 or f.shape != frames[0].shape for f in frames):
+            raise ValueError(f"the frames of {label!r} must be images of one shape (h, w, 3)")
+        stacks.append(frames)
+    if len({s[0].shape for s in stacks}) != 1:
+        raise ValueError("every game's frames must have the same shape")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation
+
+    n_steps = max(len(s) for s in stacks)
+    stride = int(np.ceil(n_steps / max_frames))
+    steps = np.arange(0, n_steps, stride)
+    h, w = stacks[0][0].shape[:2]
+    with matplotlib.rc_context({"animation.frame_format": "png", "animation.embed_limit": 50.0}):
+        fig, axes = plt.subplots(1, len(labels), figsize=(panel_inches * len(labels), panel_inches * h / w + 0.4),
+                                 dpi=dpi, squeeze=False)
+        images = []
+        for ax, label, frames in zip(axes.flat, labels, stacks):
+            images.append(ax.imshow(frames[0]))
+            ax.set_axis_off()
+            ax.set_title(label, fontsize=8)
+        clock = fig.suptitle("", fontsize=9)
+        fig.tight_layout(pad=0.3)
+
+        def draw(i):
+            for image, frames in zip(images, stacks):
+                image.set_data(frames[min(i, len(frames) - 1)])
+            clock.set_text(f"{title + '   ' if title else ''}t = {i * dt:5.2f} s")
+            return [*images, clock]
+
+        fps = 1.0 / (dt * stride)
+        anim = FuncAnimation(fig, draw, frames=steps, interval=1000.0 / fps, blit=False)
+        try:
+            page = anim.to_jshtml(fps=fps, default_mode="once")
+        finally:
+            plt.close(fig)
+    text = alt if alt is not None else (f"{title}: " if title else "") + "animation of " + ", ".join(labels)
+    return _offline(page, text)
