@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import re
 import shutil
+import time
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
@@ -93,6 +94,10 @@ def check_page(driver, page: Path, html_dir: Path, id_cache: dict, animated: boo
     driver.get_log("browser")  # forget the previous page's messages
     driver.get(page.as_uri())
     found = driver.execute_async_script(_MATH_DONE)
+    deadline = time.monotonic() + 20
+    while animated and not found["animations"] and time.monotonic() < deadline:
+        time.sleep(0.5)  # a player shows its first frame from a script of its own, sometimes late
+        found = driver.execute_async_script(_MATH_DONE)
     problems = [f"console: {entry['message'][:200]}" for entry in driver.get_log("browser")
                 if entry["level"] == "SEVERE"]
     problems += [f"math not rendered: {text!r}" for text in found["unrendered"]]
