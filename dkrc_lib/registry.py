@@ -160,20 +160,28 @@ def _load_or_train(stem: Path, load: Callable, train: Callable):
     return model
 
 
-def dkrc_config(variant: str, profile: str | Profile, lift_dim: int | None = None, transitions: int | None = None):
-    """The DKRC configuration of a model variant at a profile's scale (``lift_dim``, ``transitions``: settings)."""
-    from .learn.dkrc import DKRCConfig
-
+def _lifted_config(cls, variants: dict, what: str, variant: str, profile: str | Profile, lift_dim: int | None,
+                   transitions: int | None, **scale_fields):
+    """A lifted model's configuration ``cls(...)`` for a variant at a profile's scale, with the
+    ``lift_dim`` and ``transitions`` settings; transitions must fill whole episodes."""
     scale = get_profile(profile)
-    extra = dict(DKRC_VARIANTS[check_choice("DKRC variant", variant, DKRC_VARIANTS)])
+    extra = dict(variants[check_choice(f"{what} variant", variant, variants)])
     if lift_dim is not None:
         extra["lift_dim"] = check_int("lift_dim", lift_dim)
-    cfg = DKRCConfig(n_transitions=scale.dkrc_transitions if transitions is None else check_int("transitions", transitions),
-                     epochs=scale.dkrc_epochs, **extra)
+    n = scale.dkrc_transitions if transitions is None else check_int("transitions", transitions)
+    cfg = cls(n_transitions=n, **scale_fields, **extra)
     if cfg.n_transitions % cfg.episode_steps:
         raise ValueError(f"transitions must be a multiple of the {cfg.episode_steps}-step episodes, "
                          f"got {cfg.n_transitions}")
     return cfg
+
+
+def dkrc_config(variant: str, profile: str | Profile, lift_dim: int | None = None, transitions: int | None = None):
+    """The DKRC configuration of a model variant at a profile's scale (``lift_dim``, ``transitions``: settings)."""
+    from .learn.dkrc import DKRCConfig
+
+    return _lifted_config(DKRCConfig, DKRC_VARIANTS, "DKRC", variant, profile, lift_dim, transitions,
+                          epochs=get_profile(profile).dkrc_epochs)
 
 
 def load_dkrc_model(variant: str, profile: str | Profile = "paper", seed: int = 0, progress: bool = False,
@@ -199,16 +207,8 @@ def bilinear_config(variant: str, profile: str | Profile, lift_dim: int | None =
     """The configuration of dkrc-mpc's bilinear lifted model (or its linear ablation) at a profile's scale."""
     from .learn.bilinear import BilinearConfig
 
-    scale = get_profile(profile)
-    extra = dict(BILINEAR_VARIANTS[check_choice("bilinear variant", variant, BILINEAR_VARIANTS)])
-    if lift_dim is not None:
-        extra["lift_dim"] = check_int("lift_dim", lift_dim)
-    cfg = BilinearConfig(n_transitions=scale.dkrc_transitions if transitions is None else check_int("transitions", transitions),
-                         steps=scale.bilinear_steps, **extra)
-    if cfg.n_transitions % cfg.episode_steps:
-        raise ValueError(f"transitions must be a multiple of the {cfg.episode_steps}-step episodes, "
-                         f"got {cfg.n_transitions}")
-    return cfg
+    return _lifted_config(BilinearConfig, BILINEAR_VARIANTS, "bilinear", variant, profile, lift_dim, transitions,
+                          steps=get_profile(profile).bilinear_steps)
 
 
 def load_bilinear_model(variant: str = "bilinear", profile: str | Profile = "paper", seed: int = 0,

@@ -1,6 +1,5 @@
 """Model predictive control (dkrc_lib.control.mpc) and the LQR (dkrc_lib.control.lqr)."""
 
-import cvxpy as cp
 import numpy as np
 import pytest
 
@@ -182,6 +181,7 @@ def test_osqp_path_gives_the_plan_of_the_cvxpy_reference(m):
         else:
             u_fast, u_ref = fast.solve(z0), ref.solve(z0)
         assert u_fast.shape == (m,)
+        np.testing.assert_allclose(u_fast, u_ref, atol=2e-4)
         np.testing.assert_allclose(fast.plan_u, ref.plan_u, atol=2e-4)
         np.testing.assert_allclose(fast.plan_z, ref.plan_z, atol=2e-3 * (1 + np.abs(ref.plan_z).max()))
         assert np.all(np.abs(fast.plan_u) <= fast.umax + 1e-12)

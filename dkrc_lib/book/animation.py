@@ -103,7 +103,6 @@ def animate_games(
     if not isinstance(max_frames, int) or max_frames < 2:
         raise ValueError(f"max_frames must be an integer >= 2, got {max_frames!r}")
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation
 
     n_games, n_steps = theta.shape
     stride = int(np.ceil(n_steps / max_frames))
@@ -138,13 +137,21 @@ def animate_games(
             clock.set_text(f"{title + '   ' if title else ''}t = {i * dt:5.2f} s")
             return [*rods, clock]
 
-        anim = FuncAnimation(fig, draw, frames=frames, interval=1000.0 / fps, blit=False)
-        try:
-            page = anim.to_jshtml(fps=fps, default_mode="once")
-        finally:
-            plt.close(fig)
+        page = _play(fig, draw, frames, fps)
     text = alt if alt is not None else (f"{title}: " if title else "") + "animation of " + ", ".join(labels)
     return _offline(page, text)
+
+
+def _play(fig, draw, frames, fps: float) -> str:
+    """matplotlib's JavaScript player of ``draw`` over ``frames`` (the figure is closed after)."""
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation
+
+    anim = FuncAnimation(fig, draw, frames=frames, interval=1000.0 / fps, blit=False)
+    try:
+        return anim.to_jshtml(fps=fps, default_mode="once")
+    finally:
+        plt.close(fig)
 
 
 def _offline(page: str, text: str) -> str:
@@ -202,7 +209,6 @@ def animate_frames(
     if len({s[0].shape for s in stacks}) != 1:
         raise ValueError("every game's frames must have the same shape")
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FuncAnimation
 
     n_steps = max(len(s) for s in stacks)
     stride = int(np.ceil(n_steps / max_frames))
@@ -225,11 +231,6 @@ def animate_frames(
             clock.set_text(f"{title + '   ' if title else ''}t = {i * dt:5.2f} s")
             return [*images, clock]
 
-        fps = 1.0 / (dt * stride)
-        anim = FuncAnimation(fig, draw, frames=steps, interval=1000.0 / fps, blit=False)
-        try:
-            page = anim.to_jshtml(fps=fps, default_mode="once")
-        finally:
-            plt.close(fig)
+        page = _play(fig, draw, steps, 1.0 / (dt * stride))
     text = alt if alt is not None else (f"{title}: " if title else "") + "animation of " + ", ".join(labels)
     return _offline(page, text)

@@ -38,7 +38,7 @@ from .. import artifacts
 from ..config import Config, check_choice, check_int, check_positive, check_seed
 from ..envs import GOAL_OBS, MAX_SPEED
 from .nets import mlp, use_one_thread
-from .transitions import STARTS, Transitions, collect_transitions
+from .transitions import STARTS, Transitions, collect_transitions, open_loop_errors
 
 __all__ = ["FORMS", "BilinearConfig", "BilinearModel", "fit_bilinear", "train_bilinear", "prediction_error",
            "PENDULUM_SCALE"]
@@ -386,21 +386,5 @@ def prediction_error(model: BilinearModel, data: Transitions, horizons) -> dict[
     z(x_t) under the recorded inputs (never re-lifted) and the observation it encodes
     compared with x_{t+k} (Euclidean norm); the protocol of :func:`dkrc_lib.learn.dkrc.prediction_error`.
     """
-    horizons = sorted({check_int("horizon", h) for h in horizons})
-    if not horizons:
-        raise ValueError("horizons must name at least one horizon")
-    T = data.u.shape[1]
-    kmax = horizons[-1]
-    if kmax > T:
-        raise ValueError(f"horizon {kmax} exceeds the episode length {T}")
-    d, m = data.obs.shape[2], data.u.shape[2]
-    starts = np.arange(0, T - kmax + 1)
-    z = model.lift_obs(data.obs[:, starts].reshape(-1, d))
-    u = np.stack([data.u[:, s:s + kmax] for s in starts], axis=1).reshape(-1, kmax, m)
-    truth = np.stack([data.obs[:, s + 1:s + kmax + 1] for s in starts], axis=1).reshape(-1, kmax, d)
-    out = {}
-    for k in range(1, kmax + 1):
-        z = _step(model.A, model.B, model.N, z, u[:, k - 1])
-        if k in horizons:
-            out[k] = float(np.linalg.norm(model.state_of(z) - truth[:, k - 1], axis=1).mean())
-    return out
+    return open_loop_errors(model.lift_obs, lambda z, u: _step(model.A, model.B, model.N, z, u), model.state_of,
+                            data, horizons)

@@ -38,7 +38,7 @@ from .. import artifacts
 from ..config import Config, check_choice, check_int, check_positive, check_seed
 from ..envs import GOAL_OBS, MAX_SPEED
 from .nets import mlp, use_one_thread
-from .transitions import STARTS, Transitions, collect_transitions
+from .transitions import STARTS, Transitions, collect_transitions, open_loop_errors
 
 __all__ = [
     "DKRCConfig",
@@ -409,23 +409,6 @@ def prediction_error(model: DKRCModel, data: Transitions, horizons) -> dict[int,
     x_{t+k}; the error is the Euclidean norm in the observation's coordinates (for the
     pendulum ``[cos th, sin th, thdot]``).
     """
-    horizons = sorted({check_int("horizon", h) for h in horizons})
-    if not horizons:
-        raise ValueError("horizons must name at least one horizon")
-    E, T = data.u.shape[:2]
-    kmax = horizons[-1]
-    if kmax > T:
-        raise ValueError(f"horizon {kmax} exceeds the episode length {T}")
-    d, m = data.obs.shape[2], data.u.shape[2]
-    starts = np.arange(0, T - kmax + 1)
-    z = model.lift_obs(data.obs[:, starts].reshape(-1, d))
-    u = np.stack([data.u[:, s : s + kmax] for s in starts], axis=1).reshape(-1, kmax, m)
-    truth = np.stack([data.obs[:, s + 1 : s + kmax + 1] for s in starts], axis=1).reshape(-1, kmax, d)
     goal = getattr(model, "goal", GOAL_OBS)  # a model without one is the pendulum's
-    out = {}
-    for k in range(1, kmax + 1):
-        z = z @ model.A.T + u[:, k - 1] @ model.B.T
-        if k in horizons:
-            pred = z @ model.C_z.T + goal
-            out[k] = float(np.linalg.norm(pred - truth[:, k - 1], axis=1).mean())
-    return out
+    return open_loop_errors(model.lift_obs, lambda z, u: z @ model.A.T + u @ model.B.T,
+                            lambda z: z @ model.C_z.T + goal, data, horizons)
