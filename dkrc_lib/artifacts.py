@@ -19,6 +19,7 @@ import numpy as np
 
 __all__ = [
     "ArtifactError",
+    "expected_meta",
     "atomic_write_bytes",
     "write_json",
     "read_json",
@@ -95,6 +96,17 @@ def save_tensors(stem: str | os.PathLike, tensors: dict, meta: dict) -> Path:
     meta = {"format_version": FORMAT_VERSION, **meta, "tensors": sorted(tensors)}
     write_json(stem.with_suffix(".json"), meta)
     return stem
+
+
+def expected_meta(cfg=None, seed: int | None = None, **more) -> dict:
+    """The metadata a model's artifact must match: its config (``cfg.to_dict()``) and seed where
+    given, and any further entries."""
+    expect = {k: v for k, v in more.items() if v is not None}
+    if cfg is not None:
+        expect["config"] = cfg.to_dict()
+    if seed is not None:
+        expect["seed"] = seed
+    return expect
 
 
 def load_tensors(stem: str | os.PathLike, kind: str, expect: dict | None = None) -> tuple[dict, dict]:

@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 from ..config import check_int, check_positive, check_seed
-from .noise import MultiplicativeObservationNoise, check_noise
+from .noise import make_env
 
 __all__ = [
     "LANDER",
@@ -85,17 +85,7 @@ def make_lander(seed: int | None = None, noise: tuple[float, float] | None = Non
         ``(low, high)``: every observation is multiplied by a ratio drawn from U[low, high]
         (the paper's section 4.3).
     """
-    if noise is not None:
-        low, high = check_noise(noise)
-    if seed is not None:
-        check_seed(seed)
-    env = gym.make(LANDER, continuous=True)
-    if noise is not None:
-        env = MultiplicativeObservationNoise(env, low, high, seed=seed)
-    if seed is not None:
-        env.reset(seed=seed)
-        env.action_space.seed(seed)
-    return env
+    return make_env(LANDER, seed, noise, continuous=True)
 
 
 def engine_power(action) -> np.ndarray:

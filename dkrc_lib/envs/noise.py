@@ -7,7 +7,9 @@ import math
 import gymnasium as gym
 import numpy as np
 
-__all__ = ["check_noise", "MultiplicativeObservationNoise"]
+from ..config import check_seed
+
+__all__ = ["check_noise", "MultiplicativeObservationNoise", "make_env"]
 
 
 def check_noise(noise) -> tuple[float, float]:
@@ -44,3 +46,20 @@ class MultiplicativeObservationNoise(gym.ObservationWrapper):
     def observation(self, observation):
         ratio = self._rng.uniform(self.low, self.high)
         return (observation * ratio).astype(observation.dtype)
+
+
+def make_env(env_id: str, seed: int | None = None, noise: tuple[float, float] | None = None, **kwargs) -> gym.Env:
+    """``gym.make(env_id, **kwargs)``, optionally with multiplicative observation noise, and reset
+    once with ``seed`` when one is given (so that a later ``reset()`` without a seed continues its
+    stream); the arguments are checked before anything is made."""
+    if noise is not None:
+        low, high = check_noise(noise)
+    if seed is not None:
+        check_seed(seed)
+    env = gym.make(env_id, **kwargs)
+    if noise is not None:
+        env = MultiplicativeObservationNoise(env, low, high, seed=seed)
+    if seed is not None:
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+    return env

@@ -18,8 +18,7 @@ import math
 import gymnasium as gym
 import numpy as np
 
-from ..config import check_seed
-from .noise import MultiplicativeObservationNoise, check_noise
+from .noise import make_env
 
 __all__ = [
     "PENDULUM",
@@ -112,17 +111,7 @@ def make_pendulum(seed: int | None = None, noise: tuple[float, float] | None = N
         ``(low, high)``: every observation is multiplied by a ratio drawn from
         U[low, high], as in the paper's robustness test (``(0.6, 1.0)``).
     """
-    if noise is not None:
-        low, high = check_noise(noise)
-    if seed is not None:
-        check_seed(seed)
-    env = gym.make(PENDULUM)
-    if noise is not None:
-        env = MultiplicativeObservationNoise(env, low, high, seed=seed)
-    if seed is not None:
-        env.reset(seed=seed)
-        env.action_space.seed(seed)
-    return env
+    return make_env(PENDULUM, seed, noise)
 
 
 def _observation_wrappers(env):

@@ -272,12 +272,7 @@ class BilinearModel:
     @classmethod
     def load(cls, stem: str | Path, cfg: BilinearConfig | None = None, seed: int | None = None) -> "BilinearModel":
         """Load a saved model; with ``cfg``/``seed`` given, refuse one trained with others."""
-        expect = {}
-        if cfg is not None:
-            expect["config"] = cfg.to_dict()
-        if seed is not None:
-            expect["seed"] = seed
-        tensors, meta = artifacts.load_tensors(stem, "bilinear", expect=expect)
+        tensors, meta = artifacts.load_tensors(stem, "bilinear", expect=artifacts.expected_meta(cfg, seed))
         try:
             cfg = BilinearConfig.from_dict(meta["config"])
             lift = _Lift(cfg, tensors["lift.goal"].numpy(), tensors["lift.scale"].numpy()).double()

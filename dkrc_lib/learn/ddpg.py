@@ -228,12 +228,7 @@ class DDPGPolicy:
         ArtifactError
             If the files are missing or corrupt, or were trained with another configuration.
         """
-        expect = {}
-        if cfg is not None:
-            expect["config_class"] = type(cfg).__name__
-            expect["config"] = cfg.to_dict()
-        if seed is not None:
-            expect["seed"] = seed
+        expect = artifacts.expected_meta(cfg, seed, config_class=None if cfg is None else type(cfg).__name__)
         tensors, meta = artifacts.load_tensors(stem, "ddpg", expect=expect)
         try:
             cfg = _config_classes()[meta["config_class"]].from_dict(meta["config"])

@@ -305,12 +305,7 @@ class DKRCModel:
     @classmethod
     def load(cls, stem: str | Path, cfg: DKRCConfig | None = None, seed: int | None = None) -> "DKRCModel":
         """Load a saved model; with ``cfg``/``seed`` given, refuse one trained with others."""
-        expect = {}
-        if cfg is not None:
-            expect["config"] = cfg.to_dict()
-        if seed is not None:
-            expect["seed"] = seed
-        tensors, meta = artifacts.load_tensors(stem, "dkrc", expect=expect)
+        tensors, meta = artifacts.load_tensors(stem, "dkrc", expect=artifacts.expected_meta(cfg, seed))
         try:
             cfg = DKRCConfig.from_dict(meta["config"])
             lift = Lift(cfg, tensors["lift.x_star"].numpy(), tensors["lift.scale"].numpy()).double()
