@@ -33,8 +33,39 @@ def cache_key(name: str, profile: str, seed: int) -> dict:
     return {"code": code_hash(), "artifacts": h.hexdigest()[:16]}
 
 
+_FORKED: list = []
+"""The (controller, episodes, eval_seed) jobs a forked evaluation worker reads (set before forking)."""
+
+
+def _evaluate_forked(i: int) -> dict:
+    c, episodes, eval_seed = _FORKED[i]
+    full = evaluate(c, episodes, eval_seed)
+    return {k: full[k] for k in ("returns", "successes", "mean", "std", "ci95", "success_rate", "median_ms", "p95_ms")}
+
+
+def _evaluate_all(jobs: list, workers: int) -> list[dict]:
+    """``evaluate`` each ``(controller, episodes, eval_seed)`` job, in ``workers`` forked processes.
+
+    Each game is deterministic, so the results equal those of a serial run; only the
+    measured ms per step can differ slightly, as two games share the machine.
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    global _FORKED
+    if workers <= 1 or len(jobs) <= 1:
+        _FORKED = jobs
+        return [_evaluate_forked(i) for i in range(len(jobs))]
+    _FORKED = jobs  # the forked workers inherit the loaded controllers
+    try:
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+            return list(pool.map(_evaluate_forked, range(len(jobs))))
+    finally:
+        _FORKED = []
+
+
 def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: int = EVAL_SEED,
-                         echo=None, cache: bool = True) -> tuple[pd.DataFrame, dict]:
+                         echo=None, cache: bool = True, workers: int = 2) -> tuple[pd.DataFrame, dict]:
     """Evaluate controllers on the same ``episodes`` random starts (of ``eval_seed``).
 
     Learned controllers are evaluated once per training seed (default: the
@@ -43,42 +74,50 @@ def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: i
     ``returns`` and ``successes``). With ``cache``, results are kept in
     ``data/results/<profile>/evaluations/`` and reused by a later chapter of the
     build only when the library's code and the controller's artifacts are unchanged.
+    The evaluations not cached run in ``workers`` processes side by side.
     """
     scale = get_profile(profile)
     seeds = list(range(scale.n_train_seeds)) if seeds is None else list(seeds)
     episodes = scale.n_eval_episodes if episodes is None else check_int("episodes", episodes)
+    workers = check_int("workers", workers)
     unknown = [n for n in names if n not in registry.CONTROLLERS]
     if unknown:
         raise ValueError(f"unknown controllers: {unknown}; choose from {', '.join(registry.names())}")
-    rows, raw = [], {}
+    loaded, raw, todo = {}, {}, []
     for name in names:
         for s in (seeds if registry.CONTROLLERS[name].learned else [0]):
-            if echo:
-                echo(f"evaluating {name} (training seed {s}) on {episodes} games")
-            c = registry.load(name, scale.name, s)
+            c = registry.load(name, scale.name, s)  # trains a missing artifact here, once
             key = cache_key(name, scale.name, s)
             path = results_dir(scale.name) / "evaluations" / f"{name}-seed{s}-{episodes}games-starts{eval_seed}.json"
-            res = None
+            loaded[(name, s)] = c
             if cache and path.exists():
                 try:
                     stored = read_json(path)
                     if stored.get("key") == key:
-                        res = {k: np.asarray(v) if k in ("returns", "successes") else v for k, v in stored["result"].items()}
+                        raw[(name, s)] = {k: np.asarray(v) if k in ("returns", "successes") else v
+                                          for k, v in stored["result"].items()}
+                        continue
                 except ArtifactError:
-                    res = None
-            if res is None:
-                full = evaluate(c, episodes, eval_seed)
-                res = {k: full[k] for k in ("returns", "successes", "mean", "std", "ci95", "success_rate", "median_ms", "p95_ms")}
-                if cache:
-                    write_json(path, {"key": key, "result": res})
-            raw[(name, s)] = res
-            rows.append({
-                "controller": name, "train seed": s, "mean return": float(res["mean"]), "ci95": float(res["ci95"]),
-                "success rate": float(res["success_rate"]), "median ms/step": float(res["median_ms"]),
-                "p95 ms/step": float(res["p95_ms"]), "train samples": getattr(c, "train_samples", 0),
-                "train seconds": getattr(c, "train_seconds", 0.0),
-            })
-    return pd.DataFrame(rows), raw
+                    pass
+            todo.append(((name, s), c, key, path))
+    if echo and todo:
+        echo(f"evaluating {len(todo)} controller(s) x training seed(s) on {episodes} games each, "
+             f"{workers} at a time: " + ", ".join(f"{n} (seed {s})" for (n, s), *_ in todo))
+    results = _evaluate_all([(c, episodes, eval_seed) for _, c, _, _ in todo], workers)
+    for ((name, s), _, key, path), res in zip(todo, results):
+        if cache:
+            write_json(path, {"key": key, "result": res})
+        raw[(name, s)] = res
+    rows = []
+    for (name, s), c in loaded.items():
+        res = raw[(name, s)]
+        rows.append({
+            "controller": name, "train seed": s, "mean return": float(res["mean"]), "ci95": float(res["ci95"]),
+            "success rate": float(res["success_rate"]), "median ms/step": float(res["median_ms"]),
+            "p95 ms/step": float(res["p95_ms"]), "train samples": getattr(c, "train_samples", 0),
+            "train seconds": getattr(c, "train_seconds", 0.0),
+        })
+    return pd.DataFrame(rows), {k: raw[k] for k in loaded}
 
 
 def summarise(frame: pd.DataFrame, raw: dict, optimum: float | None = None) -> pd.DataFrame:

@@ -46,7 +46,7 @@ from typing import Callable
 
 from . import artifacts
 from .book import paper
-from .book.inputs import record_read
+from .book.inputs import record_read, training_code_hash
 from .book.paths import artifacts_dir
 from .book.profiles import Profile, get_profile
 from .config import check_choice, check_int, check_seed
@@ -118,13 +118,17 @@ def _tag(settings: dict) -> str:
 
 
 def artifact_stem(kind: str, variant: str, profile: str | Profile, seed: int, settings: dict | None = None) -> Path:
-    """Where the artifact of a learned model lives: ``data/artifacts/<profile>/<kind>-<variant>[-<settings>]-seed<seed>``.
+    """Where the artifact of a learned model lives:
+    ``data/artifacts/<profile>/code-<hash>/<kind>-<variant>[-<settings>]-seed<seed>``.
 
-    ``settings`` are those that change the trained model (see :func:`_trained_settings`).
+    It is keyed by what trained it: the configuration (profile, variant, ``settings``, seed)
+    and the training code (:func:`~dkrc_lib.book.inputs.training_code_hash`). ``settings``
+    are those that change the trained model (see :func:`_trained_settings`).
     """
     check_choice("artifact kind", kind, _VARIANTS)
     check_choice(f"{kind} variant", variant, _VARIANTS[kind])
-    return artifacts_dir(get_profile(profile).name) / f"{kind}-{variant}{_tag(settings or {})}-seed{check_seed(seed)}"
+    folder = artifacts_dir(get_profile(profile).name) / f"code-{training_code_hash()}"
+    return folder / f"{kind}-{variant}{_tag(settings or {})}-seed{check_seed(seed)}"
 
 
 def _trained_settings(kind: str, variant: str, profile: str | Profile, settings: dict | None) -> dict:
@@ -542,13 +546,13 @@ def load(name: str, profile: str | Profile = "paper", seed: int = 0, settings: d
     ArtifactError
         For a corrupt or mismatched artifact.
     """
-    from .learn.nets import use_one_thread
+    from .learn.nets import use_fast_cpu
 
     spec = _spec(name)
     scale = get_profile(profile)
     seed = check_seed(seed)
     settings = check_settings(name, settings, scale)
-    use_one_thread()
+    use_fast_cpu()
     controller = spec.build(scale, seed, settings)
     controller.name = name
     return controller

@@ -115,3 +115,16 @@ def test_summarise_pools_the_games_of_every_seed():
     assert out.loc["a", "seed means (min to max)"] == "-20 to -10" and out.loc["b", "seed means (min to max)"] == ""
     assert out.loc["a", "vs optimum"] == 3.0 and out.loc["b", "vs optimum"] == 1.0
     assert out.loc["a", "train seconds"] == 2.0
+
+
+def test_evaluations_side_by_side_equal_the_serial_ones(tiny_profile):
+    names = ["el-lqr", "dkrc-local-mpc"]
+    serial, raw1 = comparison.evaluate_controllers(names, "tiny", seeds=[0, 1], episodes=2, cache=False, workers=1)
+    forked, raw2 = comparison.evaluate_controllers(names, "tiny", seeds=[0, 1], episodes=2, cache=False, workers=2)
+    assert list(raw1) == list(raw2)
+    for k in raw1:
+        np.testing.assert_array_equal(raw1[k]["returns"], raw2[k]["returns"])
+        np.testing.assert_array_equal(raw1[k]["successes"], raw2[k]["successes"])
+    pd.testing.assert_series_equal(serial["mean return"], forked["mean return"])
+    with pytest.raises(ValueError, match="workers"):
+        comparison.evaluate_controllers(names, "tiny", episodes=1, workers=0)

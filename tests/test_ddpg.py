@@ -6,6 +6,9 @@ import torch
 
 from dkrc_lib import artifacts, registry
 from dkrc_lib.learn import ddpg
+from dkrc_lib.book.inputs import training_code_hash
+
+CODE = f"code-{training_code_hash()}"
 
 
 def test_soft_update_is_the_papers_formula():
@@ -84,7 +87,7 @@ def test_policy_acts_with_twice_the_actor_and_refuses_bad_observations():
 def test_ddpg_controllers_load_and_train_once(tiny_profile, data_dir, monkeypatch):
     c = registry.load("ddpg", "tiny", 0)
     assert c.name == "ddpg" and c.train_samples == 100
-    assert (data_dir / "artifacts" / "tiny" / "ddpg-paper-seed0.json").exists()
+    assert (data_dir / "artifacts" / "tiny" / CODE / "ddpg-paper-seed0.json").exists()
     assert c.cfg == registry.ddpg_config("tiny") and c.cfg.learning_starts == 50
     monkeypatch.setattr(ddpg, "train_ddpg", lambda *a, **k: pytest.fail("retrained an existing artifact"))
     again = registry.load("ddpg", "tiny", 0)

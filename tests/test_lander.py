@@ -12,6 +12,9 @@ from dkrc_lib.learn.transitions import Transitions, collect_lander_transitions, 
 
 LANDER_NAMES = ["lander-dkrc-faithful-mpc", "lander-dkrc-mpc", "lander-dkrc-linear-mpc", "lander-heuristic",
                 "lander-ddpg", "lander-sb3"]
+from dkrc_lib.book.inputs import training_code_hash
+
+CODE = f"code-{training_code_hash()}"
 
 
 @pytest.fixture
@@ -196,7 +199,7 @@ def test_every_lander_controller_keeps_its_actions_in_bounds(name, tiny_lander):
 
 def test_lander_artifacts_are_keyed_like_the_others(data_dir):
     assert registry.artifact_stem("lander-bilinear", "bilinear", "quick", 2) == \
-        data_dir / "artifacts" / "quick" / "lander-bilinear-bilinear-seed2"
+        data_dir / "artifacts" / "quick" / CODE / "lander-bilinear-bilinear-seed2"
     assert [p.name for p in registry.controller_artifacts("lander-sb3", "quick", 1)] == \
         ["lander-sb3-ppo-seed1.json", "lander-sb3-ppo-seed1.safetensors"]
     assert registry.controller_artifacts("lander-heuristic", "quick", 0) == []

@@ -11,6 +11,9 @@ from dkrc_lib.evaluate import rollouts
 from dkrc_lib.learn import dkrc
 from dkrc_lib.models import theta_zoh
 from dkrc_lib.models.costs import STATE_Q, TORQUE_R
+from dkrc_lib.book.inputs import training_code_hash
+
+CODE = f"code-{training_code_hash()}"
 
 
 def _zero_torque(obs):
@@ -45,11 +48,11 @@ def test_load_refuses_unknown_names_profiles_and_bad_seeds():
 
 def test_artifact_stems_and_files(data_dir):
     stem = registry.artifact_stem("dkrc", "state-kept", "quick", 3)
-    assert stem == data_dir / "artifacts" / "quick" / "dkrc-state-kept-seed3"
+    assert stem == data_dir / "artifacts" / "quick" / CODE / "dkrc-state-kept-seed3"
     assert registry.controller_artifacts("el-lqr", "quick", 0) == []
     assert registry.controller_artifacts("dkrc-faithful-lqr", "quick", 1) == [
-        data_dir / "artifacts" / "quick" / "dkrc-faithful-seed1.json",
-        data_dir / "artifacts" / "quick" / "dkrc-faithful-seed1.safetensors"]
+        data_dir / "artifacts" / "quick" / CODE / "dkrc-faithful-seed1.json",
+        data_dir / "artifacts" / "quick" / CODE / "dkrc-faithful-seed1.safetensors"]
     assert registry.controller_artifacts("sb3-ddpg", "quick", 0)[0].name == "ddpg-sb3-seed0.json"
     with pytest.raises(ValueError, match="unknown artifact kind 'ppo'"):
         registry.artifact_stem("ppo", "paper", "quick", 0)
@@ -94,7 +97,7 @@ def test_the_optimum_swings_up_from_the_bottom():
 
 def test_lifted_controllers_use_their_variants_model(tiny_profile, data_dir, monkeypatch):
     kept = registry.load_dkrc_model("state-kept", "tiny", 0)
-    assert (data_dir / "artifacts" / "tiny" / "dkrc-state-kept-seed0.safetensors").exists()
+    assert (data_dir / "artifacts" / "tiny" / CODE / "dkrc-state-kept-seed0.safetensors").exists()
     monkeypatch.setattr(dkrc, "train_dkrc", lambda *a, **k: pytest.fail("retrained an existing artifact"))
     for name, cls in (("dkrc-state-kept-mpc", policies.LiftedMPC), ("dkrc-state-kept-lqr", policies.LiftedLQR)):
         c = registry.load(name, "tiny", 0)
@@ -109,8 +112,8 @@ def test_lifted_controllers_use_their_variants_model(tiny_profile, data_dir, mon
 def test_faithful_controllers_train_their_own_model(tiny_profile, data_dir):
     c = registry.load("dkrc-faithful-mpc", "tiny", 1)
     assert not c.model.cfg.keep_state and c.model.seed == 1
-    assert (data_dir / "artifacts" / "tiny" / "dkrc-faithful-seed1.json").exists()
-    assert not (data_dir / "artifacts" / "tiny" / "dkrc-state-kept-seed1.json").exists()
+    assert (data_dir / "artifacts" / "tiny" / CODE / "dkrc-faithful-seed1.json").exists()
+    assert not (data_dir / "artifacts" / "tiny" / CODE / "dkrc-state-kept-seed1.json").exists()
 
 
 def test_dkrc_local_is_built_on_the_profiles_data(tiny_profile):
@@ -125,7 +128,7 @@ def test_dkrc_local_is_built_on_the_profiles_data(tiny_profile):
 
 def test_a_corrupt_artifact_is_refused_with_the_hint_to_retrain(tiny_profile, data_dir):
     registry.load_dkrc_model("faithful", "tiny", 0)
-    stem = data_dir / "artifacts" / "tiny" / "dkrc-faithful-seed0"
+    stem = data_dir / "artifacts" / "tiny" / CODE / "dkrc-faithful-seed0"
     stem.with_suffix(".safetensors").write_bytes(b"\x00" * 16)
     with pytest.raises(artifacts.ArtifactError, match=r"(?s)corrupt.*delete .*dkrc-faithful-seed0\.\* to retrain"):
         registry.load_dkrc_model("faithful", "tiny", 0)
@@ -189,3 +192,31 @@ def test_train_missing_trains_only_what_is_missing(tiny_profile, data_dir, monke
         registry.train_missing("dkrc", "faithful", "tiny", [0], workers=0)
     with pytest.raises(ValueError, match="seed must be an integer >= 0"):
         registry.train_missing("dkrc", "faithful", "tiny", [-1])
+
+
+def test_artifacts_are_keyed_by_the_training_code(data_dir, monkeypatch, tmp_path):
+    from dkrc_lib.book import inputs
+
+    before = registry.artifact_stem("ddpg", "paper", "quick", 0)
+    assert before.parent.name == CODE and len(CODE) == len("code-") + 12
+    # a copy of the library whose training code differs by one comment hashes differently
+    lib = tmp_path / "dkrc_lib"
+    for part in inputs.TRAINING_CODE:
+        src = inputs._LIBRARY / part
+        dst = lib / part
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if src.is_dir():
+            import shutil
+
+            shutil.copytree(src, dst)
+        else:
+            dst.write_bytes(src.read_bytes())
+    monkeypatch.setattr(inputs, "_LIBRARY", lib)
+    inputs.training_code_hash.cache_clear()
+    try:
+        assert inputs.training_code_hash() == CODE[len("code-"):]
+        (lib / "learn" / "ddpg.py").write_text((lib / "learn" / "ddpg.py").read_text() + "# changed\n")
+        inputs.training_code_hash.cache_clear()
+        assert inputs.training_code_hash() != CODE[len("code-"):]
+    finally:
+        inputs.training_code_hash.cache_clear()

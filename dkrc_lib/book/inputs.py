@@ -19,7 +19,8 @@ from pathlib import Path
 
 from .paths import PAPER_DIR, in_data_root
 
-__all__ = ["READS_ENV", "record_read", "reads_of", "library_hash", "fingerprint"]
+__all__ = ["READS_ENV", "TRAINING_CODE", "TRAINING_PACKAGES", "record_read", "reads_of", "library_hash",
+           "training_code_hash", "fingerprint"]
 
 READS_ENV = "DKRC_READS_LOG"
 """Environment variable naming the file in which a running chapter lists the files it reads."""
@@ -64,6 +65,38 @@ def library_hash() -> str:
         h.update(str(path.relative_to(_LIBRARY)).encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
+
+
+TRAINING_CODE = ("learn", "envs", "models", "registry.py", "config.py", "artifacts.py")
+"""The parts of ``dkrc_lib`` that decide what a training run produces (data collection, networks,
+losses, optimisers, the controllers' configurations, the artifact format)."""
+TRAINING_PACKAGES = ("torch", "numpy", "gymnasium", "box2d", "stable_baselines3", "safetensors")
+"""The installed packages whose versions decide it too."""
+
+
+@lru_cache(maxsize=1)
+def training_code_hash() -> str:
+    """Hash of the code that trains the learned models: the :data:`TRAINING_CODE` sources and the
+    versions of the :data:`TRAINING_PACKAGES`.
+
+    Artifacts are stored under it (``data/artifacts/<profile>/code-<hash>/``), so a model trained by
+    other code is never taken for this code's model: a change to the training code retrains,
+    a change elsewhere (the MPC, the book) reuses the models.
+    """
+    from importlib.metadata import PackageNotFoundError, version
+
+    h = hashlib.sha256()
+    for part in TRAINING_CODE:
+        root = _LIBRARY / part
+        for path in sorted(root.rglob("*.py")) if root.is_dir() else [root]:
+            h.update(str(path.relative_to(_LIBRARY)).encode())
+            h.update(path.read_bytes())
+    for package in TRAINING_PACKAGES:
+        try:
+            h.update(f"{package}=={version(package)}".encode())
+        except PackageNotFoundError:
+            h.update(f"{package} missing".encode())
+    return h.hexdigest()[:12]
 
 
 def fingerprint(source: Path, parameters: dict, reads: list[str]) -> dict:

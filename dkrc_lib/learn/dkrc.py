@@ -37,7 +37,7 @@ from torch import nn
 from .. import artifacts
 from ..config import Config, check_choice, check_int, check_positive, check_seed
 from ..envs import GOAL_OBS, MAX_SPEED
-from .nets import mlp, use_one_thread
+from .nets import mlp, use_fast_cpu
 from .transitions import STARTS, Transitions, collect_transitions, open_loop_errors
 
 __all__ = [
@@ -343,7 +343,7 @@ def train_dkrc(cfg: DKRCConfig, seed: int = 0, data: Transitions | None = None, 
     from tqdm import tqdm
 
     seed = check_seed(seed)
-    use_one_thread()
+    use_fast_cpu()
     torch.manual_seed(seed)
     start = time.perf_counter()
     if data is None:

@@ -2,7 +2,7 @@
 
 On a 2-core machine torch's intra-op threads cost far more than they give for these
 small networks (measured: 85 ms against 6 ms per DDPG step), and one thread makes
-training deterministic; :func:`use_one_thread` is called by every trainer and by
+training deterministic; :func:`use_fast_cpu` is called by every trainer and by
 :func:`dkrc_lib.registry.load`.
 """
 
@@ -13,7 +13,7 @@ from torch import nn
 
 from ..config import check_int
 
-__all__ = ["mlp", "use_one_thread"]
+__all__ = ["mlp", "use_fast_cpu"]
 
 
 def mlp(sizes, activation: type[nn.Module] = nn.Tanh, out_activation: nn.Module | None = None) -> nn.Sequential:
@@ -42,7 +42,15 @@ def mlp(sizes, activation: type[nn.Module] = nn.Tanh, out_activation: nn.Module 
     return nn.Sequential(*layers)
 
 
-def use_one_thread() -> None:
-    """Run torch on one intra-op thread (fast and deterministic for these networks)."""
+def use_fast_cpu() -> None:
+    """Run torch on one intra-op thread (fast and deterministic for these networks), with
+    subnormal floats flushed to zero.
+
+    Adam's second moments of a long DDPG run drift into subnormal numbers, which the CPU
+    handles hundreds of times slower than normal ones: flushing them makes a DDPG update
+    1.2 to 1.5 times faster (``benchmarks/bench_ddpg.py``) and changes no result that a
+    float32 network can tell apart from zero.
+    """
     if torch.get_num_threads() != 1:
         torch.set_num_threads(1)
+    torch.set_flush_denormal(True)

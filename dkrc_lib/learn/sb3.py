@@ -32,7 +32,7 @@ from torch import nn
 
 from ..config import Config, check_int, check_positive, check_seed
 from .ddpg import Actor, DDPGPolicy
-from .nets import mlp, use_one_thread
+from .nets import mlp, use_fast_cpu
 
 __all__ = ["SB3Config", "train_sb3_ddpg", "actor_from_sb3", "SB3LanderConfig", "PPOActor", "train_sb3_lander"]
 
@@ -108,7 +108,7 @@ def train_sb3_ddpg(cfg: SB3Config, seed: int = 0, progress: bool = False) -> DDP
     if not isinstance(cfg, SB3Config):
         raise TypeError(f"cfg must be an SB3Config, got {type(cfg).__name__}")
     seed = check_seed(seed)
-    use_one_thread()
+    use_fast_cpu()
     torch.manual_seed(seed)
     start = time.perf_counter()
     env = gym.make("Pendulum-v1")
@@ -118,7 +118,9 @@ def train_sb3_ddpg(cfg: SB3Config, seed: int = 0, progress: bool = False) -> DDP
         train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
         # SB3 adds this noise to the scaled action in [-1, 1]: the std is rl-zoo's 0.1 as it is
         action_noise=NormalActionNoise(np.zeros(1), cfg.noise_std * np.ones(1)),
-        policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, device="cpu", verbose=0,
+        # fused Adam: the same update rule in one kernel per step (about 4x faster on the CPU)
+        policy_kwargs={"net_arch": list(cfg.net_arch), "optimizer_kwargs": {"fused": True}}, seed=seed,
+        device="cpu", verbose=0,
     )
     eval_starts = curve_starts(cfg.eval_games, seed)
     history = {"eval_steps": [], "eval_returns": []}
@@ -219,7 +221,7 @@ def train_sb3_lander(cfg: SB3LanderConfig, seed: int = 0, progress: bool = False
     if not isinstance(cfg, SB3LanderConfig):
         raise TypeError(f"cfg must be an SB3LanderConfig, got {type(cfg).__name__}")
     seed = check_seed(seed)
-    use_one_thread()
+    use_fast_cpu()
     torch.manual_seed(seed)
     start = time.perf_counter()
     venv = make_vec_env(lambda: make_lander(), n_envs=cfg.n_envs, seed=seed)
