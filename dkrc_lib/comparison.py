@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import sys
 
 import numpy as np
 import pandas as pd
@@ -53,6 +54,9 @@ def _evaluate_all(jobs: list, workers: int) -> list[dict]:
     import multiprocessing as mp
 
     global _FORKED
+    ray = sys.modules.get("ray")
+    if ray is not None and ray.is_initialized():
+        workers = 1  # never fork a Ray driver: its connections do not survive a fork
     if workers <= 1 or len(jobs) <= 1:
         _FORKED = jobs
         return [_evaluate_forked(i) for i in range(len(jobs))]

@@ -80,6 +80,7 @@ __all__ = [
     "local_dkrc_data",
     "dkrc_local_mpc",
     "train_missing",
+    "train_jobs",
     "lander_data",
     "lander_dkrc_config",
     "lander_bilinear_config",
@@ -362,19 +363,25 @@ def train_missing(kind: str, variant: str, profile: str | Profile, seeds, worker
     Each seed's training is independent and deterministic, so running them side by
     side gives the same artifacts as running them one after the other.
     """
+    train_jobs([(kind, variant, s) for s in seeds], profile, workers)
+
+
+def train_jobs(jobs, profile: str | Profile, workers: int = 2) -> None:
+    """Train the missing artifacts of ``(kind, variant, seed)`` jobs in ``workers`` processes,
+    in the order given (put the longest first: the workers then finish together)."""
     import concurrent.futures as cf
     import multiprocessing as mp
 
     name = get_profile(profile).name
     workers = check_int("workers", workers)
-    seeds = [check_seed(s) for s in seeds]
-    todo = [s for s in seeds if not artifact_stem(kind, variant, name, s).with_suffix(".json").exists()]
+    jobs = [(kind, variant, check_seed(s)) for kind, variant, s in jobs]
+    todo = [(k, v, name, s) for k, v, s in jobs if not artifact_stem(k, v, name, s).with_suffix(".json").exists()]
     if workers <= 1 or len(todo) <= 1:
-        for s in todo:
-            _train_one((kind, variant, name, s))
+        for job in todo:
+            _train_one(job)
         return
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
-        list(pool.map(_train_one, [(kind, variant, name, s) for s in todo]))
+        list(pool.map(_train_one, todo))
 
 
 def local_dkrc_data(profile: str | Profile, seed: int, transitions: int | None = None) -> Transitions:

@@ -66,15 +66,15 @@ class Profile(Config):
     """Gradient steps of lander-dkrc-mpc's bilinear lifted model."""
     lander_dkrc_epochs: int = 70
     """Epochs of the faithful lander DKRC (the paper: 70)."""
-    lander_ddpg_steps: int = 20_000
-    """Environment steps of lander-ddpg (the paper: 5e4; cut to fit the chapter's 15 minutes)."""
+    lander_ddpg_steps: int = 50_000
+    """Environment steps of lander-ddpg (the paper: 5e4)."""
     lander_sb3_steps: int = 196_608
     """Environment steps of lander-sb3 (PPO; 12 whole rollouts of 16 x 1024 steps; rl-zoo: 1e6)."""
     lander_eval_games: int = 100
     """Evaluation games of each lander controller and training seed."""
     lander_train_seeds: int = 5
     """Training seeds of the lander's DKRC controllers."""
-    lander_rl_seeds: int = 1
+    lander_rl_seeds: int = 5
     """Training seeds of lander-ddpg and lander-sb3 (each costs minutes per seed)."""
     lander_ablation_games: int = 10
     """Games of each row of the lander's ablation."""
