@@ -3,8 +3,8 @@
 import pandas as pd
 import pytest
 
-from dkrc_lib.book import ledger, paper
-from report_page import missing_ledger_rows, table_rows
+from dkrc_lib.book import ledger, pages, paper
+from report_page import missing_ledger_rows, report_rows
 
 
 def test_ledger_refuses_unknown_claims_and_verdicts(data_dir):
@@ -18,7 +18,7 @@ def test_ledger_refuses_unknown_claims_and_verdicts(data_dir):
         led.record("el-eom", "y", "partly")
     with pytest.raises(ValueError, match="unknown profile 'fast'"):
         ledger.Ledger("01_euler_lagrange", "fast")
-    assert ledger.VERDICTS == ("reproduced", "partly", "not reproduced", "not yet tested")
+    assert ledger.VERDICTS == ("reproduced", "partly", "inconclusive", "not reproduced", "not yet tested")
 
 
 def test_ledger_round_trip_and_report(data_dir):
@@ -62,25 +62,32 @@ def test_a_claim_recorded_by_two_chapters_has_two_rows(data_dir):
                                                             ("05_strategies", "reproduced")]
 
 
-def test_rendered_rows_show_each_claim_with_its_verdict(data_dir):
+def test_rendered_rows_show_each_claim_with_its_verdict_and_intervals(data_dir):
     led = ledger.Ledger("01_euler_lagrange", "quick")
     led.record("el-eom", "derived <= paper & more", "reproduced")
-    led.record("pcc-printed", "r = 0.89", "not reproduced", note="off")
+    led.record("pcc-printed", "r = 0.89", "inconclusive", note="off",
+               intervals=["r: 0.89 [0.85, 0.93] (95% bootstrap, 5 seeds x 100 games)"])
+    with pytest.raises(TypeError, match="intervals must be a sequence of strings"):
+        led.record("zoh-matrices", "x", "partly", intervals="one string")
     led.save()
     frame = ledger.report_frame("quick")
-    page = ledger.render_html(frame)
+    page = pages.report_table_html(frame)
     assert '<a href="01_euler_lagrange.html">01_euler_lagrange</a>' in page
     assert "derived &lt;= paper &amp; more" in page  # measured text is escaped
-    rows = {cells[0]: cells for cells in table_rows(page) if cells and cells[0] != "id"}
-    assert rows["el-eom"][5] == "reproduced" and rows["pcc-printed"][5] == "not reproduced"
-    assert rows["pcc-printed"][4] == "r = 0.89off"
+    rows = {claim_id: (verdict, intervals) for verdict, claim_id, intervals in report_rows(page)}
+    assert rows["el-eom"] == ("reproduced", [])
+    assert rows["pcc-printed"] == ("inconclusive", [
+        "r: 0.89 [0.85, 0.93] (95% bootstrap, 5 seeds x 100 games)"])
+    assert rows["zoh-matrices"] == ("not yet tested", [])
     assert missing_ledger_rows(frame, page) == []
 
 
 def test_the_report_check_can_fail():
     frame = pd.DataFrame({"id": ["el-eom", "pcc-printed"], "verdict": ["reproduced", "partly"]})
-    page = ("<table><tr><td>el-eom</td><td>x</td><td><span>not reproduced</span></td></tr>"
-            "<tr><td>pcc-printed</td><td>partly</td></tr><tr><td>reproduced</td></tr></table>")
+    tag = '<span class="verdict-tag">{}</span>'
+    page = (f"<table><tr><td>{tag.format('not reproduced')}</td><td>el-eom</td></tr>"
+            f"<tr><td>{tag.format('partly')}</td><td>pcc-printed</td></tr>"
+            f"<tr><td>{tag.format('reproduced')}</td><td>x</td></tr></table>")
     # "reproduced" is a substring of "not reproduced" and appears in another row: neither counts
     assert missing_ledger_rows(frame, page) == [("el-eom", "reproduced")]
     assert missing_ledger_rows(frame, "") == [("el-eom", "reproduced"), ("pcc-printed", "partly")]

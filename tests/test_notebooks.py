@@ -11,7 +11,7 @@ import pytest
 
 import browser
 from dkrc_lib.book import animation, ledger, paper, pipeline
-from report_page import table_rows
+from report_page import missing_ledger_rows
 
 ANIMATED = {"chapters/05_strategies.html", "chapters/06_robustness.html", "chapters/07_lunar_lander.html"}
 """The pages that must show an animation of games."""
@@ -60,8 +60,7 @@ def test_book_builds_strictly_and_offline(book):
     # the report page shows every recorded claim in a row that starts with its verdict, then its id
     report = (html_dir / "chapters" / "99_report.html").read_text()
     frame = ledger.report_frame("quick", [c for c in pipeline.chapters() if c != "99_report"])
-    rows = [cells[:2] for cells in table_rows(report)]
-    assert [pair for pair in zip(frame["verdict"], frame["id"]) if list(pair) not in rows] == []
+    assert missing_ledger_rows(frame, report) == []
     tested = frame[frame["verdict"] != "not yet tested"]
     assert len(tested) > 0 and set(tested["evidence"]) <= set(pipeline.chapters())
     # no image is named by its hash: its alt text is the figure's caption

@@ -50,3 +50,20 @@ def test_the_status_page_says_how_each_chapter_ran(tmp_path, monkeypatch):
     assert "| {doc}`chapters/01_a` | quick | 2 | `n=5` | 12.3 | " in page
     assert "| {doc}`chapters/02_b` | unknown | unknown | none | unknown |" in page
     assert pipeline.STATUS_PAGE in pipeline._GENERATED  # generated, never copied as a source
+
+
+def test_the_seed_spread_has_a_row_per_controller_and_a_dot_per_seed():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from dkrc_lib.book import plots
+
+    frame = pd.DataFrame({"controller": ["a", "a", "a", "b"], "rate": [0.5, 1.0, 0.9, 0.1],
+                          "ret": [-1.0, -2.0, -3.0, -4.0]})
+    fig, axes = plots.seed_spread(frame, "controller", [("rate", "rate (%)", 100), ("ret", "return", 1)])
+    assert [t.get_text() for t in axes[0].get_yticklabels()] == ["a", "b"]
+    dots = [line.get_xdata() for line in axes[0].get_lines()]
+    assert [list(d) for d in dots] == [[50.0, 100.0, 90.0], [10.0]]
+    assert axes[0].get_xlabel() == "rate (%)"
+    with pytest.raises(KeyError, match=r"no columns \['nope'\]"):
+        plots.seed_spread(frame, "controller", [("nope", "x", 1)])

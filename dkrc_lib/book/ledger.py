@@ -20,9 +20,11 @@ from .inputs import record_read
 from .paths import results_dir
 from .profiles import get_profile
 
-__all__ = ["VERDICTS", "Ledger", "load_rows", "report_frame", "render_html"]
+__all__ = ["VERDICTS", "Ledger", "load_rows", "report_frame"]
 
-VERDICTS = ("reproduced", "partly", "not reproduced", "not yet tested")
+VERDICTS = ("reproduced", "partly", "inconclusive", "not reproduced", "not yet tested")
+"""*inconclusive*: the interval of the statistic a verdict rests on straddles its threshold
+(:mod:`dkrc_lib.evaluate.uncertainty`)."""
 
 
 def _ledger_dir(profile: str) -> Path:
@@ -45,8 +47,12 @@ class Ledger:
         self.profile = get_profile(profile).name
         self.rows: list[dict] = []
 
-    def record(self, claim_id: str, measured: str, verdict: str, note: str = "") -> None:
+    def record(self, claim_id: str, measured: str, verdict: str, note: str = "", intervals=()) -> None:
         """Record what was measured for ``claim_id`` and the verdict.
+
+        ``intervals`` are the lines (:meth:`~dkrc_lib.evaluate.uncertainty.Interval.describe`)
+        of the intervals over training seeds and games that the verdict rests on; the report
+        shows them beside the verdict.
 
         Raises
         ------
@@ -61,7 +67,10 @@ class Ledger:
             raise ValueError(f"verdict must be one of {VERDICTS}, got {verdict!r}")
         if any(r["claim_id"] == claim_id for r in self.rows):
             raise ValueError(f"claim {claim_id!r} already recorded by {self.chapter}")
-        self.rows.append({"claim_id": claim_id, "measured": str(measured), "verdict": verdict, "note": note})
+        if isinstance(intervals, str) or not all(isinstance(i, str) for i in intervals):
+            raise TypeError("intervals must be a sequence of strings (Interval.describe(...))")
+        self.rows.append({"claim_id": claim_id, "measured": str(measured), "verdict": verdict, "note": note,
+                          "intervals": list(intervals)})
 
     def save(self) -> Path:
         """Write this chapter's rows (atomically); returns the file."""
@@ -102,7 +111,7 @@ def report_frame(profile: str, chapters: list[str] | None = None) -> pd.DataFram
     out = []
     for c in paper.claims():
         rows = recorded.get(c["id"]) or [
-            {"measured": "", "verdict": "not yet tested", "note": "", "chapter": None}
+            {"measured": "", "verdict": "not yet tested", "note": "", "chapter": None, "intervals": []}
         ]
         for r in rows:
             out.append(
@@ -114,35 +123,8 @@ def report_frame(profile: str, chapters: list[str] | None = None) -> pd.DataFram
                     "measured": r["measured"],
                     "verdict": r["verdict"],
                     "note": r["note"],
+                    "intervals": list(r.get("intervals", [])),
                     "evidence": r["chapter"],
                 }
             )
     return pd.DataFrame(out)
-
-
-_VERDICT_COLOURS = {
-    "reproduced": "#d9f2d9",
-    "partly": "#fff2cc",
-    "not reproduced": "#f8d7da",
-    "not yet tested": "#eeeeee",
-}
-
-
-def render_html(frame: pd.DataFrame, link_suffix: str = ".html") -> str:
-    """The report table as HTML, verdicts coloured, evidence linked to its chapter's page."""
-    from html import escape
-
-    head = ["id", "section", "claim", "paper", "measured", "verdict", "evidence"]
-    out = ['<table class="ledger">', "<thead><tr>" + "".join(f"<th>{h}</th>" for h in head) + "</tr></thead>", "<tbody>"]
-    frame = frame.astype(object).where(frame.notna(), "")
-    for row in frame.itertuples(index=False):
-        evidence = (
-            f'<a href="{escape(row.evidence)}{link_suffix}">{escape(row.evidence)}</a>' if row.evidence else ""
-        )
-        measured = escape(row.measured) + (f"<br><em>{escape(row.note)}</em>" if row.note else "")
-        colour = _VERDICT_COLOURS[row.verdict]
-        cells = [escape(row.id), escape(row.section), escape(row.claim), escape(row.paper), measured,
-                 f'<span style="background:{colour};padding:0 .3em">{escape(row.verdict)}</span>', evidence]
-        out.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
-    out += ["</tbody>", "</table>"]
-    return "\n".join(out)

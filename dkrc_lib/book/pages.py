@@ -69,14 +69,15 @@ def table(frame: pd.DataFrame, formats: Mapping[str, str] | None = None, precisi
     return styler
 
 
-_VERDICT_COLOURS = {"reproduced": "#d9f2d9", "partly": "#fff2cc", "not reproduced": "#f8d7da",
-                    "not yet tested": "#eeeeee"}
+_VERDICT_COLOURS = {"reproduced": "#d9f2d9", "partly": "#fff2cc", "inconclusive": "#dbe9f6",
+                    "not reproduced": "#f8d7da", "not yet tested": "#eeeeee"}
 
 
 def report_table_html(frame: pd.DataFrame, link_suffix: str = ".html") -> str:
     """The reproduction report's ledger as an HTML table that fits a page 1280 px wide: the verdict
     first, then the claim's id, the claim (with its section), the paper's value, what was measured
-    (with its note) and the chapter that measured it (linked); long texts wrap (``table.ledger`` in
+    (with its note) and the chapter that measured it (linked); under the verdict, the intervals over
+    training seeds and games it rests on; long texts wrap (``table.ledger`` in
     the book's style sheet)."""
     from html import escape
 
@@ -89,7 +90,8 @@ def report_table_html(frame: pd.DataFrame, link_suffix: str = ".html") -> str:
         evidence = f'<a href="{escape(row.evidence)}{link_suffix}">{escape(row.evidence)}</a>' if row.evidence else ""
         measured = escape(row.measured) + (f"<br><em>{escape(row.note)}</em>" if row.note else "")
         colour = _VERDICT_COLOURS[row.verdict]
-        cells = [f'<span class="verdict-tag" style="background:{colour}">{escape(row.verdict)}</span>',
+        intervals = "".join(f'<div class="verdict-interval">{escape(i)}</div>' for i in (getattr(row, "intervals", None) or []))
+        cells = [f'<span class="verdict-tag" style="background:{colour}">{escape(row.verdict)}</span>{intervals}',
                  escape(row.id), f"{escape(row.claim)} <em>(§{escape(str(row.section))})</em>",
                  escape(str(row.paper)), measured, evidence]
         out.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")

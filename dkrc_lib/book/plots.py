@@ -1,4 +1,4 @@
-"""Plots shared by the chapters: trajectories of the pendulum and training curves."""
+"""Plots shared by the chapters: trajectories of the pendulum, training curves, and the spread over training seeds."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 
 from ..envs import DT
 
-__all__ = ["angle_0_2pi", "trajectory_panels", "training_curves"]
+__all__ = ["angle_0_2pi", "trajectory_panels", "training_curves", "seed_spread"]
 
 
 def angle_0_2pi(theta) -> np.ndarray:
@@ -53,5 +53,31 @@ def training_curves(histories: dict, keys: list[tuple[str, str]], log: set[str] 
         if key in log:
             ax.set_yscale("log")
     np.atleast_1d(axes)[0].legend(fontsize=7)
+    fig.tight_layout()
+    return fig, axes
+
+
+def seed_spread(per_seed, by: str, panels: list[tuple[str, str, float]], order: list[str] | None = None):
+    """A strip plot of a result per training seed: one row per controller, one dot per seed.
+
+    ``per_seed`` is a table with one row per (controller, seed) whose column ``by`` names the
+    controller; each panel ``(column, x label, factor)`` plots ``factor * column`` (e.g. 100
+    for a share in %). ``order`` fixes the rows (default: first appearance).
+    """
+    names = list(dict.fromkeys(per_seed[by])) if order is None else list(order)
+    missing = [c for c, _, _ in panels if c not in per_seed.columns]
+    if missing or by not in per_seed.columns:
+        raise KeyError(f"no columns {missing or [by]} in the table; its columns are {list(per_seed.columns)}")
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 0.5 * len(names) + 1.6), sharey=True)
+    axes = np.atleast_1d(axes)
+    for i, name in enumerate(names):
+        rows = per_seed[per_seed[by] == name]
+        jitter = np.linspace(-0.15, 0.15, len(rows)) if len(rows) > 1 else np.zeros(len(rows))
+        for ax, (column, _, factor) in zip(axes, panels):
+            ax.plot(factor * rows[column].to_numpy(dtype=float), i + jitter, "o", c=f"C{i}", alpha=0.8)
+    for ax, (_, label, _) in zip(axes, panels):
+        ax.set(xlabel=label)
+        ax.grid(axis="x", alpha=0.3)
+    axes[0].set(yticks=range(len(names)), yticklabels=names, ylim=(len(names) - 0.5, -0.5))
     fig.tight_layout()
     return fig, axes

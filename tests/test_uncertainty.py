@@ -1,0 +1,81 @@
+"""Intervals over training seeds and games, and verdicts that can be inconclusive."""
+
+import numpy as np
+import pytest
+
+from dkrc_lib.evaluate import uncertainty as U
+
+
+def test_the_bootstrap_mean_is_the_pooled_mean_and_its_interval_contains_it():
+    rng = np.random.default_rng(0)
+    per_seed = [rng.normal(m, 1.0, 100) for m in (0.0, 0.5, 1.0, 1.5, 2.0)]
+    iv = U.mean_interval(per_seed)
+    assert iv.estimate == pytest.approx(np.concatenate(per_seed).mean())
+    assert iv.low < iv.estimate < iv.high
+    assert (iv.seeds, iv.games) == (5, 100)
+    assert U.mean_interval(per_seed) == iv  # deterministic
+
+
+def test_seed_to_seed_spread_widens_the_interval_beyond_the_games_alone():
+    rng = np.random.default_rng(1)
+    same = [rng.normal(1.0, 1.0, 100) for _ in range(5)]
+    spread = [rng.normal(m, 1.0, 100) for m in (-2.0, -1.0, 1.0, 3.0, 4.0)]
+    width = lambda iv: iv.high - iv.low  # noqa: E731
+    assert width(U.mean_interval(spread)) > 3 * width(U.mean_interval(same))
+
+
+def test_a_seed_that_fails_makes_a_success_threshold_inconclusive():
+    # four seeds succeed always, one in 64% of its games: the pooled rate is 93%
+    flags = [np.ones(100)] * 4 + [np.r_[np.ones(64), np.zeros(36)]]
+    iv = U.mean_interval(flags)
+    assert iv.estimate == pytest.approx(0.928)
+    assert U.compare(iv, 0.90) == "inconclusive"
+    assert U.compare(U.mean_interval([np.ones(100)] * 5), 0.90) == "holds"
+    assert U.compare(U.mean_interval([np.zeros(100)] * 5), 0.90) == "fails"
+
+
+def test_the_difference_interval_separates_clearly_different_controllers():
+    a = [np.full(50, 0.99)] * 5
+    b = [np.full(50, 0.01)] * 5
+    iv = U.difference_interval(a, b)
+    assert iv.estimate == pytest.approx(0.98) and iv.low == pytest.approx(0.98)
+    assert U.compare(iv, 0.1) == "holds" and U.compare(iv, 0.1, higher=False) == "fails"
+
+
+def test_the_wilson_interval_of_a_share_of_seeds():
+    iv = U.share_interval([True, True, True, True, False])
+    assert iv.estimate == 0.8
+    assert iv.low == pytest.approx(0.376, abs=1e-3) and iv.high == pytest.approx(0.964, abs=1e-3)
+    assert U.share_interval([True] * 5).high == 1.0
+    assert "(95% Wilson, 5 seeds)" in iv.describe("seeds solving all starts")
+
+
+def test_verdicts_from_outcomes():
+    assert U.verdict("holds", "holds") == "reproduced"
+    assert U.verdict("holds", "inconclusive") == "inconclusive"
+    assert U.verdict("fails", "holds") == "not reproduced"
+    assert U.verdict("fails", partly=["holds"]) == "partly"
+    assert U.verdict("fails", partly=["inconclusive"]) == "inconclusive"
+    assert U.verdict("fails", partly=["fails"]) == "not reproduced"
+    with pytest.raises(ValueError, match="outcome must be one of"):
+        U.verdict("maybe")
+
+
+def test_bad_input_is_refused():
+    with pytest.raises(ValueError, match="at least one seed"):
+        U.mean_interval([])
+    with pytest.raises(ValueError, match="at least one game"):
+        U.mean_interval([np.ones(3), []])
+    with pytest.raises(ValueError, match="not finite"):
+        U.mean_interval([np.array([1.0, np.nan])])
+    with pytest.raises(ValueError, match="n_boot"):
+        U.mean_interval([np.ones(3)], n_boot=0)
+    with pytest.raises(ValueError, match="at least one seed"):
+        U.share_interval([])
+
+
+def test_the_description_names_the_method_and_the_counts():
+    iv = U.mean_interval([np.ones(1)])
+    assert iv.describe("rate", "{:.0%}") == "rate: 100% [100%, 100%] (95% bootstrap, 1 seed x 1 game)"
+    uneven = U.mean_interval([np.ones(2), np.zeros(3)])
+    assert uneven.games == 0 and uneven.describe("r").endswith("(95% bootstrap, 2 seeds)")
