@@ -86,3 +86,11 @@ def test_the_lander_ppo_config_is_rl_zoos_and_refuses_partial_rollouts():
     assert out.shape == (2,) and float(out.abs().max()) <= 1.0
     with pytest.raises(TypeError, match="cfg must be an SB3LanderConfig"):
         sb3.train_sb3_lander(sb3.SB3Config(), seed=0)
+
+
+def test_training_writes_no_log_folders(monkeypatch, tmp_path):
+    import tempfile
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # SB3's default logger writes here
+    sb3.train_sb3_ddpg(TINY, seed=1)
+    assert list(tmp_path.glob("SB3-*")) == []

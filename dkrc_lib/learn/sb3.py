@@ -100,6 +100,7 @@ def train_sb3_ddpg(cfg: SB3Config, seed: int = 0, progress: bool = False) -> DDP
     """Train SB3 DDPG and return its greedy actor as a :class:`DDPGPolicy` (``policy.cfg`` is ``cfg``)."""
     import gymnasium as gym
     from stable_baselines3 import DDPG
+    from stable_baselines3.common.logger import Logger
     from stable_baselines3.common.noise import NormalActionNoise
     from tqdm import tqdm
 
@@ -122,6 +123,7 @@ def train_sb3_ddpg(cfg: SB3Config, seed: int = 0, progress: bool = False) -> DDP
         policy_kwargs={"net_arch": list(cfg.net_arch), "optimizer_kwargs": {"fused": True}}, seed=seed,
         device="cpu", verbose=0,
     )
+    model.set_logger(Logger(None, []))  # no log files: SB3's default makes a folder in /tmp per learn()
     eval_starts = curve_starts(cfg.eval_games, seed)
     history = {"eval_steps": [], "eval_returns": []}
     done = 0
@@ -213,6 +215,7 @@ def train_sb3_lander(cfg: SB3LanderConfig, seed: int = 0, progress: bool = False
     """Train SB3 PPO on the lander; its greedy policy as a :class:`DDPGPolicy` (``policy.cfg`` is ``cfg``)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import Logger
     from tqdm import tqdm
 
     from ..envs import make_lander, play
@@ -228,6 +231,7 @@ def train_sb3_lander(cfg: SB3LanderConfig, seed: int = 0, progress: bool = False
     model = PPO("MlpPolicy", venv, n_steps=cfg.n_steps, batch_size=cfg.batch_size, gae_lambda=cfg.gae_lambda,
                 gamma=cfg.gamma, n_epochs=cfg.n_epochs, ent_coef=cfg.ent_coef, learning_rate=cfg.learning_rate,
                 policy_kwargs={"net_arch": list(cfg.net_arch)}, seed=seed, device="cpu", verbose=0)
+    model.set_logger(Logger(None, []))  # no log files: SB3's default makes a folder in /tmp per learn()
     eval_starts = curve_starts(cfg.eval_games, seed)
     env = make_lander()
     history = {"eval_steps": [], "eval_returns": []}
