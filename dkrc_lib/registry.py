@@ -3,8 +3,8 @@
 A controller is a policy of :mod:`dkrc_lib.control.policies`: ``reset()`` at a
 game's start, ``act(obs) -> np.ndarray`` of shape (1,), and the attributes
 ``name``, ``train_samples`` and ``train_seconds``. Learned controllers are loaded
-from their artifacts in ``data/artifacts/<profile>/`` (safetensors + JSON, keyed by
-their full configuration and seed), and trained and saved first when there is none.
+from their artifacts in ``data/artifacts/<profile>/code-<hash>/`` (safetensors + JSON, keyed by
+their full configuration, seed and training code), and trained and saved first when there is none.
 
 ===========================  ============================================================
 name                         what it is
@@ -46,13 +46,13 @@ from typing import Callable
 
 from . import artifacts
 from .book import paper
-from .book.inputs import record_read, training_code_hash
-from .book.paths import artifacts_dir
+from .book.inputs import library_hash, record_read, training_code_hash
+from .book.paths import artifacts_dir, results_dir
 from .book.profiles import Profile, get_profile
 from .config import check_choice, check_int, check_seed
 from .control.local import LocalModel
 from .control.lqr import dlqr
-from .control.optimal import solve_dp
+from .control.optimal import ValueGrid, solve_dp
 from .control.lander import HeuristicLander, LanderBilinearMPC, LanderLiftedMPC
 from .control.policies import AngleLQR, BilinearMPC, DPController, LiftedLQR, LiftedMPC, LocalMPC, StateMPC
 from .learn.transitions import Transitions, collect_lander_transitions, collect_transitions
@@ -419,12 +419,22 @@ def _horizon(settings: dict) -> dict:
 
 
 @lru_cache(maxsize=4)
-def _value_grid(shape: tuple[int, int], n_actions: int, steps: int):
-    return solve_dp(*shape, n_actions=n_actions, steps=steps)
+def _value_grid(profile: str, shape: tuple[int, int], n_actions: int, steps: int):
+    """The optimum's value functions: solved once per library version and kept in
+    ``data/results/<profile>/optimal/`` (a minute at the paper's grid, which every chapter that
+    plays the optimum would otherwise spend again)."""
+    stem = results_dir(profile) / "optimal" / f"value-grid-{shape[0]}x{shape[1]}-a{n_actions}-s{steps}"
+    key = {"code": library_hash()}
+    try:
+        return ValueGrid.load(stem, expect=key)
+    except artifacts.ArtifactError:  # none yet, of other code, or corrupt: solve it again
+        grid = solve_dp(*shape, n_actions=n_actions, steps=steps)
+        grid.save(stem, key)
+        return grid
 
 
 def _build_optimal(scale: Profile, seed: int, settings: dict) -> DPController:
-    grid = _value_grid(tuple(scale.dp_grid), scale.dp_actions, scale.episode_steps)
+    grid = _value_grid(scale.name, tuple(scale.dp_grid), scale.dp_actions, scale.episode_steps)
     return DPController(grid, n_actions=scale.dp_policy_actions)
 
 

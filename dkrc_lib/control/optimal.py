@@ -17,9 +17,11 @@ the returns converge.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from .. import artifacts
 from ..config import check_int
 from ..envs import MAX_SPEED, MAX_TORQUE, pendulum_cost, pendulum_step
 
@@ -38,6 +40,32 @@ class ValueGrid:
     @property
     def steps(self) -> int:
         return self.V.shape[0] - 1
+
+    def save(self, stem: str | Path, meta: dict | None = None) -> Path:
+        """Write the grid as an artifact (safetensors and JSON, atomically) with extra ``meta``."""
+        import torch
+
+        names = ("theta", "thetadot", "V", "actions")
+        tensors = {k: torch.from_numpy(np.ascontiguousarray(getattr(self, k))) for k in names}
+        return artifacts.save_tensors(stem, tensors, {"kind": "value-grid", **(meta or {})})
+
+    @classmethod
+    def load(cls, stem: str | Path, expect: dict | None = None) -> "ValueGrid":
+        """Load a grid saved by :meth:`save`, refusing one whose metadata differ from ``expect``.
+
+        Raises
+        ------
+        ArtifactError
+            If the files are missing, corrupt, of another kind or do not match ``expect``.
+        """
+        tensors, _ = artifacts.load_tensors(stem, "value-grid", expect=expect)
+        try:
+            grid = cls(*(tensors[k].numpy() for k in ("theta", "thetadot", "V", "actions")))
+        except KeyError as err:
+            raise artifacts.ArtifactError(f"{stem}: no tensor {err} in the value grid") from None
+        if grid.V.ndim != 3 or grid.V.shape[1:] != (grid.theta.size, grid.thetadot.size):
+            raise artifacts.ArtifactError(f"{stem}: V has shape {grid.V.shape}, not (T + 1, theta, thetadot)")
+        return grid
 
     def interp(self, t: int, th, thd) -> np.ndarray:
         """Bilinear interpolation of V_t at (th, thd), periodic in theta, clamped in thetadot."""
