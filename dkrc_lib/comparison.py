@@ -16,6 +16,7 @@ from .book.profiles import get_profile
 from .config import check_int
 from .evaluate.metrics import mean_ci
 from .evaluate.rollouts import EVAL_SEED, evaluate
+from .learn.nets import one_torch_thread
 
 __all__ = ["code_hash", "cache_key", "evaluate_controllers", "summarise"]
 
@@ -62,7 +63,8 @@ def _evaluate_all(jobs: list, workers: int) -> list[dict]:
         return [_evaluate_forked(i) for i in range(len(jobs))]
     _FORKED = jobs  # the forked workers inherit the loaded controllers
     try:
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
+                                    initializer=one_torch_thread) as pool:
             return list(pool.map(_evaluate_forked, range(len(jobs))))
     finally:
         _FORKED = []

@@ -13,7 +13,7 @@ from torch import nn
 
 from ..config import check_int
 
-__all__ = ["mlp", "use_fast_cpu"]
+__all__ = ["mlp", "one_torch_thread", "use_fast_cpu"]
 
 
 def mlp(sizes, activation: type[nn.Module] = nn.Tanh, out_activation: nn.Module | None = None) -> nn.Sequential:
@@ -42,6 +42,13 @@ def mlp(sizes, activation: type[nn.Module] = nn.Tanh, out_activation: nn.Module 
     return nn.Sequential(*layers)
 
 
+def one_torch_thread() -> None:
+    """Run torch on one intra-op thread: the networks here are too small for a second thread to
+    help, and two processes side by side with two threads each would oversubscribe the cores."""
+    if torch.get_num_threads() != 1:
+        torch.set_num_threads(1)
+
+
 def use_fast_cpu() -> None:
     """Run torch on one intra-op thread (fast and deterministic for these networks), with
     subnormal floats flushed to zero.
@@ -51,6 +58,5 @@ def use_fast_cpu() -> None:
     1.2 to 1.5 times faster (``benchmarks/bench_ddpg.py``) and changes no result that a
     float32 network can tell apart from zero.
     """
-    if torch.get_num_threads() != 1:
-        torch.set_num_threads(1)
+    one_torch_thread()
     torch.set_flush_denormal(True)
