@@ -74,8 +74,9 @@ def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: i
                          echo=None, cache: bool = True, workers: int = 2) -> tuple[pd.DataFrame, dict]:
     """Evaluate controllers on the same ``episodes`` random starts (of ``eval_seed``).
 
-    Learned controllers are evaluated once per training seed (default: the
-    profile's ``n_train_seeds``), the others once. Returns a table with one row per
+    Learned controllers are evaluated once per training seed (default: each one's seeds in the
+    profile, :meth:`~dkrc_lib.book.profiles.Profile.seeds_for`), the others once. Returns a table
+    with one row per
     (controller, training seed) and the raw results keyed the same way (their
     ``returns`` and ``successes``). With ``cache``, results are kept in
     ``data/results/<profile>/evaluations/`` and reused by a later chapter of the
@@ -83,7 +84,7 @@ def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: i
     The evaluations not cached run in ``workers`` processes side by side.
     """
     scale = get_profile(profile)
-    seeds = list(range(scale.n_train_seeds)) if seeds is None else list(seeds)
+    given = None if seeds is None else list(seeds)
     episodes = scale.n_eval_episodes if episodes is None else check_int("episodes", episodes)
     workers = check_int("workers", workers)
     unknown = [n for n in names if n not in registry.CONTROLLERS]
@@ -91,7 +92,8 @@ def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: i
         raise ValueError(f"unknown controllers: {unknown}; choose from {', '.join(registry.names())}")
     loaded, raw, todo = {}, {}, []
     for name in names:
-        for s in (seeds if registry.CONTROLLERS[name].learned else [0]):
+        learned = registry.CONTROLLERS[name].learned
+        for s in ((scale.seeds_for(name) if given is None else given) if learned else [0]):
             c = registry.load(name, scale.name, s)  # trains a missing artifact here, once
             key = cache_key(name, scale.name, s)
             path = results_dir(scale.name) / "evaluations" / f"{name}-seed{s}-{episodes}games-starts{eval_seed}.json"

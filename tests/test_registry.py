@@ -220,3 +220,22 @@ def test_artifacts_are_keyed_by_the_training_code(data_dir, monkeypatch, tmp_pat
         assert inputs.training_code_hash() != CODE[len("code-"):]
     finally:
         inputs.training_code_hash.cache_clear()
+
+
+def test_the_controllers_whose_verdicts_depend_on_seeds_get_more_of_them():
+    from dkrc_lib.book.profiles import MORE_SEEDS, get_profile
+
+    paper = get_profile("paper")
+    assert MORE_SEEDS == ("dkrc-mpc",)
+    assert paper.seeds_for("dkrc-mpc") == list(range(10)) and paper.seeds_for("ddpg") == list(range(5))
+    assert set(MORE_SEEDS) <= set(registry.CONTROLLERS)
+    with pytest.raises(ValueError, match="verdict_seeds"):
+        paper.replace(verdict_seeds=0)
+
+
+def test_an_evaluation_plays_each_controllers_own_seeds(tiny_profile):
+    from dkrc_lib import comparison
+
+    frame, _ = comparison.evaluate_controllers(["dkrc-mpc", "dkrc-local-mpc"], "tiny", episodes=1)
+    assert list(zip(frame["controller"], frame["train seed"])) == [
+        ("dkrc-mpc", 0), ("dkrc-mpc", 1), ("dkrc-local-mpc", 0)]

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from ..config import Config, check_int
 
-__all__ = ["Profile", "PROFILES", "get_profile", "profile_names"]
+__all__ = ["Profile", "PROFILES", "MORE_SEEDS", "get_profile", "profile_names"]
 
 
 @dataclass(frozen=True)
@@ -26,7 +26,7 @@ class Profile(Config):
     n_eval_episodes: int
     """Games from random starts used to evaluate a controller."""
     n_train_seeds: int
-    """Independent training seeds for learned controllers."""
+    """Independent training seeds for learned controllers (those of :data:`MORE_SEEDS`: ``verdict_seeds``)."""
     dkrc_transitions: int
     """Transitions of training data for DKRC (the paper's K)."""
     dkrc_epochs: int
@@ -47,6 +47,8 @@ class Profile(Config):
     """Held-out episodes of the prediction-error study."""
     angle_step_deg: int
     """Step of the grids of starting angles from rest (degrees)."""
+    verdict_seeds: int = 10
+    """Training seeds of the controllers of :data:`MORE_SEEDS`, whose verdicts depend on their seeds."""
     sweep_engine: str = "serial"
     """Engine of the book's sweeps: ``"serial"`` or ``"ray"`` (local Ray, or RAY_ADDRESS)."""
     sweep_episodes: int = 20
@@ -79,12 +81,17 @@ class Profile(Config):
     lander_ablation_games: int = 10
     """Games of each row of the lander's ablation."""
 
+    def seeds_for(self, name: str) -> list[int]:
+        """The training seeds of the controller ``name`` in this profile's build."""
+        return list(range(self.verdict_seeds if name in MORE_SEEDS else self.n_train_seeds))
+
     def __post_init__(self):
         for name in ("n_eval_episodes", "n_train_seeds", "dkrc_transitions", "dkrc_epochs", "bilinear_steps", "ddpg_steps",
                      "sb3_steps", "n_ablation_episodes", "deployment_games", "test_episodes", "angle_step_deg",
                      "episode_steps"):
             check_int(name, getattr(self, name))
         check_int("sweep_episodes", self.sweep_episodes)
+        check_int("verdict_seeds", self.verdict_seeds)
         if self.sweep_engine not in ("serial", "ray"):
             raise ValueError(f"sweep_engine must be 'serial' or 'ray', got {self.sweep_engine!r}")
         for name in ("lander_games", "lander_faithful_games", "lander_bilinear_steps", "lander_dkrc_epochs",
@@ -101,12 +108,20 @@ class Profile(Config):
             check_int("dp_grid", n, minimum=2)
 
 
+MORE_SEEDS = ("dkrc-mpc",)
+"""Controllers trained on ``verdict_seeds`` seeds instead of ``n_train_seeds``: their verdicts
+(dkrc-all-starts, dkrc-samples, dkrc-less-training, robust-noise) depend on the training seed, and a
+seed costs about a minute. DDPG with the paper's settings costs about five minutes per seed on
+2 cores, so ten of them do not fit the paper profile's hour; its verdicts rest on
+``n_train_seeds`` seeds, with intervals that say how much those can tell."""
+
 PROFILES: dict[str, Profile] = {
     "quick": Profile(
         name="quick",
         description="smoke test for CI: tiny budgets, same code paths",
         n_eval_episodes=4,
         n_train_seeds=1,
+        verdict_seeds=2,
         dkrc_transitions=400,
         dkrc_epochs=3,
         bilinear_steps=60,
