@@ -116,7 +116,8 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="execute chapters with papermill into the book")
     run.add_argument("chapters", nargs="*", metavar="CHAPTER", help="chapters to run (default: all)")
     run.add_argument("--profile", choices=profile_names(), default="paper")
-    run.add_argument("--seed", type=_nonneg_int, default=0)
+    run.add_argument("--seed", type=_nonneg_int, default=None,
+                     help="the training seed shown in detail (default: the profile's first seed)")
     run.add_argument("--book-dir", default=None, help="book folder (default: book/)")
     run.add_argument("--force", action="store_true",
                      help="execute every chapter, also those whose inputs are unchanged since their last run")
@@ -145,6 +146,10 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--address", default=None, help="address HOST:PORT of an existing Ray cluster")
     sw.add_argument("--json", action="store_true", help="print the rows as a JSON list (and nothing else) on stdout")
 
+    check = sub.add_parser("ledger-check", help="compare the verdicts of two builds (e.g. on disjoint training seeds)")
+    check.add_argument("profiles", nargs=2, metavar="PROFILE", choices=profile_names(),
+                       help="the two builds' profiles, e.g. paper paper-alt-seeds")
+
     build = sub.add_parser("build", help="build the Jupyter Book strictly")
     build.add_argument("--book-dir", default=None)
     build.add_argument("--no-strict", action="store_true", help="do not turn warnings into errors")
@@ -167,6 +172,14 @@ def main(argv: list[str] | None = None) -> int:
             _evaluate(args)
         elif args.command == "sweep":
             _sweep(args)
+        elif args.command == "ledger-check":
+            from .book import ledger
+
+            table = ledger.compare_builds(*args.profiles)
+            print(table.to_string(index=False))
+            flips = int((~table["agree"]).sum())
+            print(f"{len(table)} verdicts compared: {flips} firm verdict(s) differ")
+            return 1 if flips else 0
         elif args.command == "build":
             index = pipeline.build_book(book_dir, strict=not args.no_strict)
             print(f"The book is at {index}")

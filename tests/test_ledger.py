@@ -91,3 +91,40 @@ def test_the_report_check_can_fail():
     # "reproduced" is a substring of "not reproduced" and appears in another row: neither counts
     assert missing_ledger_rows(frame, page) == [("el-eom", "reproduced")]
     assert missing_ledger_rows(frame, "") == [("el-eom", "reproduced"), ("pcc-printed", "partly")]
+
+
+def _record(profile, verdicts):
+    led = ledger.Ledger("03_dkrc_control", profile)
+    for claim_id, verdict in verdicts.items():
+        led.record(claim_id, "m", verdict)
+    led.save()
+
+
+def test_two_builds_agree_unless_a_firm_verdict_flips(data_dir, capsys):
+    from dkrc_lib import cli
+
+    _record("paper", {"dkrc-all-starts": "partly", "dkrc-samples": "inconclusive", "el-mpc-range": "reproduced"})
+    _record("paper-alt-seeds", {"dkrc-all-starts": "partly", "dkrc-samples": "partly", "el-mpc-range": "reproduced"})
+    table = ledger.compare_builds("paper", "paper-alt-seeds")
+    assert list(table["claim_id"]) == ["dkrc-all-starts", "dkrc-samples", "el-mpc-range"]
+    assert table["agree"].all()
+    assert cli.main(["ledger-check", "paper", "paper-alt-seeds"]) == 0
+    _record("paper-alt-seeds", {"dkrc-all-starts": "not reproduced", "dkrc-samples": "partly",
+                                "el-mpc-range": "reproduced"})
+    table = ledger.compare_builds("paper", "paper-alt-seeds")
+    assert list(table.loc[~table["agree"], "claim_id"]) == ["dkrc-all-starts"]
+    assert cli.main(["ledger-check", "paper", "paper-alt-seeds"]) == 1
+    assert "1 firm verdict(s) differ" in capsys.readouterr().out
+    with pytest.raises(ValueError, match="the quick build has recorded no verdict"):
+        ledger.compare_builds("paper", "quick")
+    assert cli.main(["ledger-check", "paper", "quick"]) == 2
+
+
+def test_the_alternative_seeds_profile_is_the_paper_profile_on_disjoint_seeds():
+    from dkrc_lib.book.profiles import get_profile
+
+    paper, alt = get_profile("paper"), get_profile("paper-alt-seeds")
+    assert alt.replace(name="paper", description=paper.description, first_seed=0) == paper
+    for name in ("dkrc-mpc", "ddpg", "dkrc-faithful-mpc", "lander-ddpg", "lander-dkrc-mpc"):
+        assert paper.seeds_for(name) and not set(paper.seeds_for(name)) & set(alt.seeds_for(name))
+    assert alt.seeds_for("dkrc-mpc") == list(range(10, 20)) and alt.seeds_for("lander-sb3") == list(range(10, 15))

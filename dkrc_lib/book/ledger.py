@@ -20,7 +20,7 @@ from .inputs import record_read
 from .paths import results_dir
 from .profiles import get_profile
 
-__all__ = ["VERDICTS", "Ledger", "load_rows", "report_frame"]
+__all__ = ["VERDICTS", "Ledger", "load_rows", "report_frame", "compare_builds"]
 
 VERDICTS = ("reproduced", "partly", "inconclusive", "not reproduced", "not yet tested")
 """*inconclusive*: the interval of the statistic a verdict rests on straddles its threshold
@@ -128,3 +128,29 @@ def report_frame(profile: str, chapters: list[str] | None = None) -> pd.DataFram
                 }
             )
     return pd.DataFrame(out)
+
+
+def compare_builds(profile_a: str, profile_b: str) -> pd.DataFrame:
+    """The verdicts of two builds side by side, e.g. on disjoint training seeds (``paper`` and
+    ``paper-alt-seeds``): one row per (claim, chapter) that both builds tested.
+
+    ``agree`` is true when the verdicts are equal or one of them is *inconclusive* (an interval
+    that straddles its threshold does not contradict a firm verdict); a firm verdict that
+    flips between the builds is a disagreement.
+
+    Raises
+    ------
+    ValueError
+        If either build has recorded no verdict.
+    """
+    frames = {}
+    for p in (profile_a, profile_b):
+        rows = [r for r in load_rows(p) if r["verdict"] != "not yet tested"]
+        if not rows:
+            raise ValueError(f"the {get_profile(p).name} build has recorded no verdict: run its chapters first")
+        frames[p] = pd.DataFrame(rows).set_index(["claim_id", "chapter"])["verdict"]
+    both = pd.concat([frames[profile_a].rename(f"verdict ({profile_a})"),
+                      frames[profile_b].rename(f"verdict ({profile_b})")], axis=1, join="inner")
+    a, b = both.iloc[:, 0], both.iloc[:, 1]
+    both["agree"] = (a == b) | (a == "inconclusive") | (b == "inconclusive")
+    return both.reset_index()

@@ -367,19 +367,23 @@ def run_chapters(
     names: list[str] | None,
     profile: str,
     book_dir: str | os.PathLike = BOOK_DIR,
-    seed: int = 0,
+    seed: int | None = None,
     extra: dict | None = None,
     echo=print,
     force: bool = False,
 ) -> dict[str, float]:
     """Execute chapters in book order; returns the wall times (seconds) of those executed.
 
+    ``seed`` is the training seed a chapter shows in detail (default: the profile's first seed).
+
     Everything is checked (profile, chapter names, parameters) before the first
     chapter runs. A chapter whose inputs are unchanged since its last successful run
     (:func:`is_up_to_date`) is not executed again, unless ``force``. Each time is also
     written to ``data/results/<profile>/timings/<chapter>.json``.
     """
-    profile = get_profile(profile).name
+    scale = get_profile(profile)
+    profile = scale.name
+    seed = scale.first_seed if seed is None else seed
     stems = resolve_chapters(names)
     plan = plan_parameters(stems, profile, seed, extra)
     book_dir = prepare_book_dir(book_dir)

@@ -47,6 +47,9 @@ class Profile(Config):
     """Held-out episodes of the prediction-error study."""
     angle_step_deg: int
     """Step of the grids of starting angles from rest (degrees)."""
+    first_seed: int = 0
+    """The first training seed of every learned controller (the builds of two profiles that differ
+    only in it, with disjoint seeds, check that the verdicts do not depend on the seeds drawn)."""
     verdict_seeds: int = 10
     """Training seeds of the controllers of :data:`MORE_SEEDS`, whose verdicts depend on their seeds."""
     sweep_engine: str = "serial"
@@ -82,8 +85,17 @@ class Profile(Config):
     """Games of each row of the lander's ablation."""
 
     def seeds_for(self, name: str) -> list[int]:
-        """The training seeds of the controller ``name`` in this profile's build."""
-        return list(range(self.verdict_seeds if name in MORE_SEEDS else self.n_train_seeds))
+        """The training seeds of the controller ``name`` in this profile's build: ``first_seed``
+        onwards, as many as the profile gives that kind of controller."""
+        if name in MORE_SEEDS:
+            n = self.verdict_seeds
+        elif name in ("lander-ddpg", "lander-sb3"):
+            n = self.lander_rl_seeds
+        elif name.startswith("lander-"):
+            n = self.lander_train_seeds
+        else:
+            n = self.n_train_seeds
+        return list(range(self.first_seed, self.first_seed + n))
 
     def __post_init__(self):
         for name in ("n_eval_episodes", "n_train_seeds", "dkrc_transitions", "dkrc_epochs", "bilinear_steps", "ddpg_steps",
@@ -92,6 +104,7 @@ class Profile(Config):
             check_int(name, getattr(self, name))
         check_int("sweep_episodes", self.sweep_episodes)
         check_int("verdict_seeds", self.verdict_seeds)
+        check_int("first_seed", self.first_seed, minimum=0)
         if self.sweep_engine not in ("serial", "ray"):
             raise ValueError(f"sweep_engine must be 'serial' or 'ray', got {self.sweep_engine!r}")
         for name in ("lander_games", "lander_faithful_games", "lander_bilinear_steps", "lander_dkrc_epochs",
@@ -164,6 +177,15 @@ PROFILES: dict[str, Profile] = {
         sweep_episodes=20,
     ),
 }
+
+
+PROFILES["paper-alt-seeds"] = PROFILES["paper"].replace(
+    name="paper-alt-seeds",
+    description="the paper's scale on training seeds disjoint from the paper profile's (from 10 on)",
+    first_seed=10,
+)
+"""Run with ``--seed 10``; ``python -m dkrc_lib ledger-check paper paper-alt-seeds`` then compares
+the two builds' verdicts."""
 
 
 def profile_names() -> list[str]:
