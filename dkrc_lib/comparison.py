@@ -18,7 +18,7 @@ from .evaluate.metrics import mean_ci
 from .evaluate.rollouts import EVAL_SEED, evaluate
 from .learn.nets import one_torch_thread
 
-__all__ = ["code_hash", "cache_key", "evaluate_controllers", "summarise"]
+__all__ = ["code_hash", "cache_key", "evaluate_all", "evaluate_controllers", "summarise"]
 
 
 def code_hash() -> str:
@@ -36,17 +36,19 @@ def cache_key(name: str, profile: str, seed: int) -> dict:
 
 
 _FORKED: list = []
-"""The (controller, episodes, eval_seed) jobs a forked evaluation worker reads (set before forking)."""
+"""The jobs a forked evaluation worker reads (set before forking)."""
 
 
 def _evaluate_forked(i: int) -> dict:
-    c, episodes, eval_seed = _FORKED[i]
-    full = evaluate(c, episodes, eval_seed)
+    c, episodes, eval_seed, *options = _FORKED[i]
+    full = evaluate(c, episodes, eval_seed, **(options[0] if options else {}))
     return {k: full[k] for k in ("returns", "successes", "mean", "std", "ci95", "success_rate", "median_ms", "p95_ms")}
 
 
-def _evaluate_all(jobs: list, workers: int) -> list[dict]:
-    """``evaluate`` each ``(controller, episodes, eval_seed)`` job, in ``workers`` forked processes.
+def evaluate_all(jobs: list, workers: int = 2) -> list[dict]:
+    """``evaluate`` each ``(controller, episodes, eval_seed[, options])`` job (``options``: more
+    arguments of :func:`~dkrc_lib.evaluate.rollouts.evaluate`, e.g. ``{"noise": (0.6, 1.0)}``),
+    in ``workers`` forked processes; returns each job's returns, successes and summary.
 
     Each game is deterministic, so the results equal those of a serial run; only the
     measured ms per step can differ slightly, as two games share the machine.
@@ -58,11 +60,10 @@ def _evaluate_all(jobs: list, workers: int) -> list[dict]:
     ray = sys.modules.get("ray")
     if ray is not None and ray.is_initialized():
         workers = 1  # never fork a Ray driver: its connections do not survive a fork
-    if workers <= 1 or len(jobs) <= 1:
-        _FORKED = jobs
-        return [_evaluate_forked(i) for i in range(len(jobs))]
-    _FORKED = jobs  # the forked workers inherit the loaded controllers
+    _FORKED = jobs  # forked workers inherit the loaded controllers
     try:
+        if workers <= 1 or len(jobs) <= 1:
+            return [_evaluate_forked(i) for i in range(len(jobs))]
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
                                     initializer=one_torch_thread) as pool:
             return list(pool.map(_evaluate_forked, range(len(jobs))))
@@ -76,8 +77,7 @@ def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: i
 
     Learned controllers are evaluated once per training seed (default: each one's seeds in the
     profile, :meth:`~dkrc_lib.book.profiles.Profile.seeds_for`), the others once. Returns a table
-    with one row per
-    (controller, training seed) and the raw results keyed the same way (their
+    with one row per (controller, training seed) and the raw results keyed the same way (their
     ``returns`` and ``successes``). With ``cache``, results are kept in
     ``data/results/<profile>/evaluations/`` and reused by a later chapter of the
     build only when the library's code and the controller's artifacts are unchanged.
@@ -111,7 +111,7 @@ def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: i
     if echo and todo:
         echo(f"evaluating {len(todo)} controller(s) x training seed(s) on {episodes} games each, "
              f"{workers} at a time: " + ", ".join(f"{n} (seed {s})" for (n, s), *_ in todo))
-    results = _evaluate_all([(c, episodes, eval_seed) for _, c, _, _ in todo], workers)
+    results = evaluate_all([(c, episodes, eval_seed) for _, c, _, _ in todo], workers)
     for ((name, s), _, key, path), res in zip(todo, results):
         if cache:
             write_json(path, {"key": key, "result": res})

@@ -128,3 +128,14 @@ def test_evaluations_side_by_side_equal_the_serial_ones(tiny_profile):
     pd.testing.assert_series_equal(serial["mean return"], forked["mean return"])
     with pytest.raises(ValueError, match="workers"):
         comparison.evaluate_controllers(names, "tiny", episodes=1, workers=0)
+
+
+def test_evaluate_all_passes_options_and_matches_the_serial_games(tiny_profile):
+    from dkrc_lib.evaluate import rollouts
+
+    c = registry.load("el-lqr", "tiny", 0)
+    jobs = [(c, 2, comparison.EVAL_SEED, {"noise": (0.6, 1.0)}), (c, 2, comparison.EVAL_SEED)]
+    noisy, clean = comparison.evaluate_all(jobs, workers=2)
+    np.testing.assert_array_equal(noisy["returns"], rollouts.evaluate(c, 2, noise=(0.6, 1.0))["returns"])
+    np.testing.assert_array_equal(clean["returns"], rollouts.evaluate(c, 2)["returns"])
+    assert not np.array_equal(noisy["returns"], clean["returns"])
