@@ -325,11 +325,15 @@ def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> DDPGPo
             opt_c.zero_grad()
             critic_loss.backward()
             opt_c.step()
-            # actor: ascend Q(x, mu(x)), the deterministic policy gradient   (eqs. DDPG_grad, policy)
+            # actor: ascend Q(x, mu(x)), the deterministic policy gradient   (eqs. DDPG_grad, policy);
+            # the critic's own gradients are not needed here (the next critic step zeroes them), so
+            # they are not computed: the same update, a tenth less work
+            critic.requires_grad_(False)
             actor_loss = -critic(x, actor(x)).mean()
             opt_a.zero_grad()
             actor_loss.backward()
             opt_a.step()
+            critic.requires_grad_(True)
             # targets: theta' <- tau theta + (1 - tau) theta'   (eq. target_nn)
             _soft_update(critic_t, critic, cfg.tau)
             _soft_update(actor_t, actor, cfg.tau)
