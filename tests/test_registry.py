@@ -228,6 +228,7 @@ def test_the_controllers_whose_verdicts_depend_on_seeds_get_more_of_them():
     paper = get_profile("paper")
     assert MORE_SEEDS == ("dkrc-mpc",)
     assert paper.seeds_for("dkrc-mpc") == list(range(10)) and paper.seeds_for("ddpg") == list(range(5))
+    assert paper.seeds_for("sb3-ddpg") == list(range(3))
     assert set(MORE_SEEDS) <= set(registry.CONTROLLERS)
     with pytest.raises(ValueError, match="verdict_seeds"):
         paper.replace(verdict_seeds=0)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from ..config import Config, check_int
 
-__all__ = ["Profile", "PROFILES", "MORE_SEEDS", "get_profile", "profile_names"]
+__all__ = ["Profile", "PROFILES", "MORE_SEEDS", "FEWER_SEEDS", "get_profile", "profile_names"]
 
 
 @dataclass(frozen=True)
@@ -26,7 +26,8 @@ class Profile(Config):
     n_eval_episodes: int
     """Games from random starts used to evaluate a controller."""
     n_train_seeds: int
-    """Independent training seeds for learned controllers (those of :data:`MORE_SEEDS`: ``verdict_seeds``)."""
+    """Independent training seeds for learned controllers (those of :data:`MORE_SEEDS`:
+    ``verdict_seeds``; of :data:`FEWER_SEEDS`: ``reference_seeds``)."""
     dkrc_transitions: int
     """Transitions of training data for DKRC (the paper's K)."""
     dkrc_epochs: int
@@ -47,6 +48,8 @@ class Profile(Config):
     """Held-out episodes of the prediction-error study."""
     angle_step_deg: int
     """Step of the grids of starting angles from rest (degrees)."""
+    reference_seeds: int = 3
+    """Training seeds of the reference agents of :data:`FEWER_SEEDS` (no verdict rests on them)."""
     first_seed: int = 0
     """The first training seed of every learned controller (the builds of two profiles that differ
     only in it, with disjoint seeds, check that the verdicts do not depend on the seeds drawn)."""
@@ -89,6 +92,8 @@ class Profile(Config):
         onwards, as many as the profile gives that kind of controller."""
         if name in MORE_SEEDS:
             n = self.verdict_seeds
+        elif name in FEWER_SEEDS:
+            n = self.reference_seeds
         elif name in ("lander-ddpg", "lander-sb3"):
             n = self.lander_rl_seeds
         elif name.startswith("lander-"):
@@ -105,6 +110,7 @@ class Profile(Config):
         check_int("sweep_episodes", self.sweep_episodes)
         check_int("verdict_seeds", self.verdict_seeds)
         check_int("first_seed", self.first_seed, minimum=0)
+        check_int("reference_seeds", self.reference_seeds)
         if self.sweep_engine not in ("serial", "ray"):
             raise ValueError(f"sweep_engine must be 'serial' or 'ray', got {self.sweep_engine!r}")
         for name in ("lander_games", "lander_faithful_games", "lander_bilinear_steps", "lander_dkrc_epochs",
@@ -128,6 +134,10 @@ seed costs about a minute. DDPG with the paper's settings costs about five minut
 2 cores, so ten of them do not fit the paper profile's hour; its verdicts rest on
 ``n_train_seeds`` seeds, with intervals that say how much those can tell."""
 
+FEWER_SEEDS = ("sb3-ddpg",)
+"""Reference agents trained on ``reference_seeds`` seeds: no verdict rests on them, and the three
+minutes a seed of SB3's DDPG costs are spent on the seeds of :data:`MORE_SEEDS` instead."""
+
 PROFILES: dict[str, Profile] = {
     "quick": Profile(
         name="quick",
@@ -135,6 +145,7 @@ PROFILES: dict[str, Profile] = {
         n_eval_episodes=4,
         n_train_seeds=1,
         verdict_seeds=2,
+        reference_seeds=1,
         dkrc_transitions=400,
         dkrc_epochs=3,
         bilinear_steps=60,
