@@ -40,6 +40,9 @@ def test_the_difference_interval_separates_clearly_different_controllers():
     iv = U.difference_interval(a, b)
     assert iv.estimate == pytest.approx(0.98) and iv.low == pytest.approx(0.98)
     assert U.compare(iv, 0.1) == "holds" and U.compare(iv, 0.1, higher=False) == "fails"
+    uneven = U.difference_interval([np.ones(50)] * 10, [np.zeros(50)] * 5)
+    assert uneven.seeds == (10, 5) and "(95% bootstrap of the difference, 10 and 5 seeds x 50 games)" in \
+        uneven.describe("lead")
 
 
 def test_the_wilson_interval_of_a_share_of_seeds():

@@ -47,8 +47,10 @@ class Interval:
     estimate: float
     low: float
     high: float
-    seeds: int
+    seeds: int | tuple[int, int]
+    """Training seeds it was computed from (a difference: those of each side)."""
     games: int
+    """Games per seed (0: not the same for every seed)."""
     method: str
     level: float = LEVEL
 
@@ -58,7 +60,9 @@ class Interval:
 
     def describe(self, what: str, fmt: str = "{:.2f}") -> str:
         """One line for the report: what, the interval, and over what it was computed."""
-        over = f"{self.seeds} seed{'s' * (self.seeds != 1)}" + (
+        seeds = " and ".join(map(str, self.seeds)) if isinstance(self.seeds, tuple) else str(self.seeds)
+        many = self.seeds != 1
+        over = f"{seeds} seed{'s' * many}" + (
             f" x {self.games} game{'s' * (self.games != 1)}" if self.games else "")
         return f"{what}: {self.text(fmt)} ({self.level:.0%} {self.method}, {over})"
 
@@ -91,7 +95,7 @@ def _bootstrap_means(arrays: list[np.ndarray], rng: np.random.Generator, n_boot:
     return sums / counts
 
 
-def _interval(estimate: float, boots: np.ndarray, level: float, seeds: int, games: int, method: str) -> Interval:
+def _interval(estimate: float, boots: np.ndarray, level: float, seeds, games: int, method: str) -> Interval:
     tail = (1 - level) / 2
     low, high = np.quantile(boots, [tail, 1 - tail])
     return Interval(float(estimate), float(low), float(high), seeds, games, method, level)
@@ -122,7 +126,7 @@ def difference_interval(a_per_seed: Sequence, b_per_seed: Sequence, n_boot: int 
     boots = _bootstrap_means(a, rng, n_boot) - _bootstrap_means(b, rng, n_boot)
     estimate = np.concatenate(a).mean() - np.concatenate(b).mean()
     games = a[0].size if len({x.size for x in a + b}) == 1 else 0
-    return _interval(estimate, boots, level, min(len(a), len(b)), games, "bootstrap of the difference")
+    return _interval(estimate, boots, level, (len(a), len(b)), games, "bootstrap of the difference")
 
 
 def share_interval(flags: Sequence[bool], level: float = LEVEL) -> Interval:
