@@ -18,7 +18,7 @@ from .evaluate.metrics import mean_ci
 from .evaluate.rollouts import EVAL_SEED, evaluate
 from .learn.nets import one_torch_thread
 
-__all__ = ["code_hash", "cache_key", "evaluate_all", "evaluate_controllers", "summarise"]
+__all__ = ["code_hash", "cache_key", "evaluate_all", "evaluate_controllers", "seed_games", "summarise"]
 
 
 def code_hash() -> str:
@@ -126,6 +126,16 @@ def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: i
             "train seconds": getattr(c, "train_seconds", 0.0),
         })
     return pd.DataFrame(rows), {k: raw[k] for k in loaded}
+
+
+def seed_games(raw: dict, name: str, key: str = "successes") -> list:
+    """One controller's per-game ``key`` (``"successes"``, ``"returns"``, ...) for each of its training
+    seeds, from results keyed ``(controller, seed)`` (as :func:`evaluate_controllers` returns them):
+    what :mod:`~dkrc_lib.evaluate.uncertainty`'s intervals take."""
+    out = [r[key] for (n, _), r in raw.items() if n == name]
+    if not out:
+        raise KeyError(f"no results of {name!r}; the results hold {sorted({n for n, _ in raw})}")
+    return out
 
 
 def summarise(frame: pd.DataFrame, raw: dict, optimum: float | None = None) -> pd.DataFrame:

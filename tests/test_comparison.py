@@ -139,3 +139,10 @@ def test_evaluate_all_passes_options_and_matches_the_serial_games(tiny_profile):
     np.testing.assert_array_equal(noisy["returns"], rollouts.evaluate(c, 2, noise=(0.6, 1.0))["returns"])
     np.testing.assert_array_equal(clean["returns"], rollouts.evaluate(c, 2)["returns"])
     assert not np.array_equal(noisy["returns"], clean["returns"])
+
+
+def test_seed_games_are_one_controllers_games_per_seed():
+    raw = {("a", 0): {"successes": [1, 0]}, ("b", 0): {"successes": [0]}, ("a", 1): {"successes": [1, 1]}}
+    assert comparison.seed_games(raw, "a") == [[1, 0], [1, 1]]
+    with pytest.raises(KeyError, match="no results of 'c'"):
+        comparison.seed_games(raw, "c")

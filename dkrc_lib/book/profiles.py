@@ -130,7 +130,7 @@ class Profile(Config):
 MORE_SEEDS = ("dkrc-mpc",)
 """Controllers trained on ``verdict_seeds`` seeds instead of ``n_train_seeds``: their verdicts
 (dkrc-all-starts, dkrc-samples, dkrc-less-training, robust-noise) depend on the training seed, and a
-seed costs about a minute. DDPG with the paper's settings costs about five minutes per seed on
+seed costs about a minute. DDPG with the paper's settings costs about four minutes per seed on
 2 cores, so ten of them do not fit the paper profile's hour; its verdicts rest on
 ``n_train_seeds`` seeds, with intervals that say how much those can tell."""
 
@@ -195,8 +195,8 @@ PROFILES["paper-alt-seeds"] = PROFILES["paper"].replace(
     description="the paper's scale on training seeds disjoint from the paper profile's (from 10 on)",
     first_seed=10,
 )
-"""Run with ``--seed 10``; ``python -m dkrc_lib ledger-check paper paper-alt-seeds`` then compares
-the two builds' verdicts."""
+"""Its chapters show seed 10 by default (``first_seed``); ``python -m dkrc_lib ledger-check paper
+paper-alt-seeds`` then compares the two builds' verdicts."""
 
 
 def profile_names() -> list[str]:
