@@ -35,20 +35,25 @@ def cache_key(name: str, profile: str, seed: int) -> dict:
     return {"code": code_hash(), "artifacts": h.hexdigest()[:16]}
 
 
-_FORKED: list = []
+_FORKED: tuple = ([], False)
 """The jobs a forked evaluation worker reads (set before forking)."""
 
 
+_SUMMARY_KEYS = ("returns", "successes", "mean", "std", "ci95", "success_rate", "median_ms", "p95_ms")
+
+
 def _evaluate_forked(i: int) -> dict:
-    c, episodes, eval_seed, *options = _FORKED[i]
+    jobs, keep = _FORKED
+    c, episodes, eval_seed, *options = jobs[i]
     full = evaluate(c, episodes, eval_seed, **(options[0] if options else {}))
-    return {k: full[k] for k in ("returns", "successes", "mean", "std", "ci95", "success_rate", "median_ms", "p95_ms")}
+    return {k: full[k] for k in _SUMMARY_KEYS + (("trajectories",) if keep else ())}
 
 
-def evaluate_all(jobs: list, workers: int = 2) -> list[dict]:
+def evaluate_all(jobs: list, workers: int = 2, trajectories: bool = False) -> list[dict]:
     """``evaluate`` each ``(controller, episodes, eval_seed[, options])`` job (``options``: more
     arguments of :func:`~dkrc_lib.evaluate.rollouts.evaluate`, e.g. ``{"noise": (0.6, 1.0)}``),
-    in ``workers`` forked processes; returns each job's returns, successes and summary.
+    in ``workers`` forked processes; returns each job's returns, successes and summary, and with
+    ``trajectories`` its games as well.
 
     Each game is deterministic, so the results equal those of a serial run; only the
     measured ms per step can differ slightly, as two games share the machine.
@@ -60,7 +65,7 @@ def evaluate_all(jobs: list, workers: int = 2) -> list[dict]:
     ray = sys.modules.get("ray")
     if ray is not None and ray.is_initialized():
         workers = 1  # never fork a Ray driver: its connections do not survive a fork
-    _FORKED = jobs  # forked workers inherit the loaded controllers
+    _FORKED = (jobs, bool(trajectories))  # forked workers inherit the loaded controllers
     try:
         if workers <= 1 or len(jobs) <= 1:
             return [_evaluate_forked(i) for i in range(len(jobs))]
@@ -68,7 +73,7 @@ def evaluate_all(jobs: list, workers: int = 2) -> list[dict]:
                                     initializer=one_torch_thread) as pool:
             return list(pool.map(_evaluate_forked, range(len(jobs))))
     finally:
-        _FORKED = []
+        _FORKED = ([], False)
 
 
 def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: int = EVAL_SEED,

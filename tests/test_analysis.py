@@ -28,13 +28,35 @@ def test_plan_gaps_by_hand():
     np.testing.assert_allclose(analysis.plan_gaps(tr), [0.2, 0.5])
 
 
-def test_plan_gaps_refuses_games_without_plans():
+def test_plan_gap_matrix_by_hand():
+    tr = _trajectory([0.1, 0.2, 0.3, 0.4, 0.5], [1.0, 2.0, 3.0, 4.0, 5.0])
+    obs = envs.state_to_obs(tr.theta, tr.thetadot)
+    up, side = np.array([0.0, 0.0, 1.0]), np.array([0.6, 0.8, 0.0])
+    tr.plans = [
+        np.array([obs[0], obs[1] + 0.3 * up, obs[2] + 0.5 * side, obs[3] - 2.0 * up]),
+        np.array([obs[1], obs[2]]),  # a shorter plan: one step ahead only
+        None,  # no plan at step 2
+        np.array([obs[3], obs[4] + 0.25 * side, obs[0], obs[0]]),  # step 5 never played
+        np.array([obs[4], obs[0], obs[0], obs[0]]),  # nothing after the last step
+    ]
+    nan = np.nan
+    expected = [[0.3, 0.5, 2.0], [0.0, nan, nan], [nan, nan, nan], [0.25, nan, nan],
+                [nan, nan, nan]]
+    gaps = analysis.plan_gap_matrix(tr)
+    assert gaps.shape == (5, 3)  # (steps, the longest plan's horizon)
+    np.testing.assert_allclose(gaps, expected, atol=1e-12)
+    # plan_gaps is its mean over the replanning times, NaN left out
+    np.testing.assert_allclose(analysis.plan_gaps(tr), [0.55 / 3, 0.5, 2.0], atol=1e-12)
+
+
+@pytest.mark.parametrize("measure", [analysis.plan_gaps, analysis.plan_gap_matrix])
+def test_plan_gaps_refuses_games_without_plans(measure):
     tr = _trajectory([0.1, 0.2], [0.0, 0.0])
     with pytest.raises(ValueError, match="not recorded with record_plans=True"):
-        analysis.plan_gaps(tr)
+        measure(tr)
     tr.plans = [None, None]
     with pytest.raises(ValueError, match="the controller made no plan in this game"):
-        analysis.plan_gaps(tr)
+        measure(tr)
 
 
 def test_basin():

@@ -226,8 +226,11 @@ def test_the_controllers_whose_verdicts_depend_on_seeds_get_more_of_them():
     from dkrc_lib.book.profiles import MORE_SEEDS, get_profile
 
     paper = get_profile("paper")
-    assert MORE_SEEDS == ("dkrc-mpc",)
-    assert paper.seeds_for("dkrc-mpc") == list(range(10)) and paper.seeds_for("ddpg") == list(range(5))
+    assert MORE_SEEDS == ("dkrc-mpc", "ddpg")
+    assert paper.seeds_for("dkrc-mpc") == list(range(10)) and paper.seeds_for("ddpg") == list(range(10))
+    assert paper.seeds_for("dkrc-local-mpc") == list(range(5))
+    assert paper.verdict_seed_list() == list(range(10))
+    assert get_profile("paper-alt-seeds").verdict_seed_list() == list(range(10, 20))
     assert paper.seeds_for("sb3-ddpg") == list(range(3))
     assert set(MORE_SEEDS) <= set(registry.CONTROLLERS)
     with pytest.raises(ValueError, match="verdict_seeds"):

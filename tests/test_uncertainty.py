@@ -78,7 +78,9 @@ def test_bad_input_is_refused():
 
 
 def test_the_description_names_the_method_and_the_counts():
-    iv = U.mean_interval([np.ones(1)])
-    assert iv.describe("rate", "{:.0%}") == "rate: 100% [100%, 100%] (95% bootstrap, 1 seed x 1 game)"
+    iv = U.mean_interval([np.ones(4)])
+    assert iv.describe("rate", "{:.0%}") == "rate: 100% [100%, 100%] (95% bootstrap, 1 seed x 4 games)"
+    per_seed_scalar = U.mean_interval([[0.5], [0.7], [0.6]])  # one value per seed: no "x 1 game"
+    assert per_seed_scalar.describe("ratio").endswith("(95% bootstrap, 3 seeds)")
     uneven = U.mean_interval([np.ones(2), np.zeros(3)])
     assert uneven.games == 0 and uneven.describe("r").endswith("(95% bootstrap, 2 seeds)")

@@ -87,12 +87,18 @@ class Profile(Config):
     lander_ablation_games: int = 10
     """Games of each row of the lander's ablation."""
 
+    def verdict_seed_list(self) -> list[int]:
+        """The ``verdict_seeds`` training seeds from ``first_seed`` on: those of the controllers of
+        :data:`MORE_SEEDS`, and of any other learned model a verdict rests on (e.g. the lifts whose
+        matrices chapter 2 judges)."""
+        return list(range(self.first_seed, self.first_seed + self.verdict_seeds))
+
     def seeds_for(self, name: str) -> list[int]:
         """The training seeds of the controller ``name`` in this profile's build: ``first_seed``
         onwards, as many as the profile gives that kind of controller."""
         if name in MORE_SEEDS:
-            n = self.verdict_seeds
-        elif name in FEWER_SEEDS:
+            return self.verdict_seed_list()
+        if name in FEWER_SEEDS:
             n = self.reference_seeds
         elif name in ("lander-ddpg", "lander-sb3"):
             n = self.lander_rl_seeds
@@ -127,12 +133,12 @@ class Profile(Config):
             check_int("dp_grid", n, minimum=2)
 
 
-MORE_SEEDS = ("dkrc-mpc",)
-"""Controllers trained on ``verdict_seeds`` seeds instead of ``n_train_seeds``: their verdicts
-(dkrc-all-starts, dkrc-samples, dkrc-less-training, robust-noise) depend on the training seed, and a
-seed costs about a minute. DDPG with the paper's settings costs about four minutes per seed on
-2 cores, so ten of them do not fit the paper profile's hour; its verdicts rest on
-``n_train_seeds`` seeds, with intervals that say how much those can tell."""
+MORE_SEEDS = ("dkrc-mpc", "ddpg")
+"""Controllers trained on ``verdict_seeds`` seeds instead of ``n_train_seeds``: the verdicts that
+compare them with a threshold or with each other (dkrc-all-starts, dkrc-samples, ddpg-all-starts,
+dkrc-less-training, robust-noise, and chapter 5's strategies) depend on the training seed. A seed
+of dkrc-mpc costs about a minute on 2 cores, one of DDPG with the paper's settings about four; the
+paper profile pays for DDPG's ten with fewer games per ablation row (``n_ablation_episodes``)."""
 
 FEWER_SEEDS = ("sb3-ddpg",)
 """Reference agents trained on ``reference_seeds`` seeds: no verdict rests on them, and the three
@@ -180,7 +186,7 @@ PROFILES: dict[str, Profile] = {
         ddpg_steps=50_000,
         sb3_steps=20_000,
         dp_grid=(301, 201),
-        n_ablation_episodes=50,
+        n_ablation_episodes=30,
         deployment_games=50,
         test_episodes=20,
         angle_step_deg=1,

@@ -1,9 +1,9 @@
 """Measurements on games and models that several chapters make.
 
 Each function answers one question the paper asks of a controller or a model:
-how far the executed game strays from the plan (:func:`plan_gaps`), from which
-starting angles a controller succeeds (:func:`basin`), how much of the state space
-a set of games visits (:func:`cells_visited`), how well a model predicts k steps
+how far the executed game strays from the plan (:func:`plan_gap_matrix`,
+:func:`plan_gaps`), from which starting angles a controller succeeds (:func:`basin`),
+how much of the state space a set of games visits (:func:`cells_visited`), how well a model predicts k steps
 ahead (:func:`prediction_errors`), how strongly one step of full torque moves a
 model's state (:func:`input_authority`), how a controller does from a set of
 named starts (:func:`play_starts`, :func:`starts_table`), and how long an MPC's
@@ -26,6 +26,7 @@ __all__ = [
     "play_starts",
     "starts_table",
     "count_solved",
+    "plan_gap_matrix",
     "plan_gaps",
     "basin",
     "cells_visited",
@@ -54,13 +55,14 @@ def count_solved(games) -> int:
     return int(sum(tr.success for tr in games))
 
 
-def plan_gaps(traj: Trajectory) -> np.ndarray:
-    """Mean distance between planned and executed observation k steps ahead, k = 1..H.
+def plan_gap_matrix(traj: Trajectory) -> np.ndarray:
+    """Distance between planned and executed observation k steps ahead, per replanning time.
 
     ``traj`` must have been recorded with ``record_plans=True``; at each step t with a
-    plan p (H+1 planned observations, p[0] at step t), the gap k steps ahead is
-    ``|p[k] - x_{t+k}|`` in ``[cos th, sin th, thdot]``, averaged over every t for
-    which step t+k was played.
+    plan p (H+1 planned observations, p[0] at step t), entry ``[t, k - 1]`` is
+    ``|p[k] - x_{t+k}|`` in ``[cos th, sin th, thdot]``, k = 1..H (H: the longest plan's
+    horizon). Returns shape (T, H), T the number of steps, NaN where step t made no plan,
+    its plan is shorter than k, or step t+k was not played.
     """
     if traj.plans is None:
         raise ValueError("the game was not recorded with record_plans=True")
@@ -75,7 +77,16 @@ def plan_gaps(traj: Trajectory) -> np.ndarray:
             continue
         for k in range(1, min(len(plan) - 1, len(obs) - 1 - t) + 1):
             gaps[t, k - 1] = np.linalg.norm(plan[k] - obs[t + k])
-    return np.nanmean(gaps, axis=0)
+    return gaps
+
+
+def plan_gaps(traj: Trajectory) -> np.ndarray:
+    """Mean distance between planned and executed observation k steps ahead, k = 1..H.
+
+    The mean over the replanning times of :func:`plan_gap_matrix` (NaN ignored): the
+    gap k steps ahead averaged over every t with a plan for which step t+k was played.
+    """
+    return np.nanmean(plan_gap_matrix(traj), axis=0)
 
 
 def basin(angles, successes) -> float:

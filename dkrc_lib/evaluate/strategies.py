@@ -7,8 +7,9 @@ This module turns each of those readings into numbers:
 
 * :func:`strategy_table` -- per start and controller: when it settles, how much
   torque it spends, where it ends, and which way it swings up (:func:`winding`);
-* :func:`compare_strategies` -- the counts the paper's statements are about
-  (same direction, who settles sooner, who spends less torque, who ends upright);
+* :func:`start_outcomes` and :func:`compare_strategies` -- the paper's statements start by
+  start, and their counts (same direction, who settles sooner, who spends less torque, who
+  ends upright);
 * :func:`stack_games` and :func:`deployment_summary` -- every state of many games,
   with the paper's :func:`energy`, and how much of the state space they cover;
 * :func:`mean_learning_curve` -- the mean over training seeds of a learning curve.
@@ -35,6 +36,8 @@ __all__ = [
     "strategy_table",
     "StrategyComparison",
     "compare_strategies",
+    "StartOutcomes",
+    "start_outcomes",
     "stack_games",
     "deployment_summary",
     "mean_learning_curve",
@@ -176,21 +179,46 @@ class StrategyComparison:
     """Starts from which each method's final ``|theta|`` is below the success angle (0.1 rad)."""
 
 
-def compare_strategies(table: pd.DataFrame, first: str, second: str, right_starts) -> StrategyComparison:
-    """The paper's statements about two strategies, counted over the starts of a :func:`strategy_table`.
+@dataclass(frozen=True)
+class StartOutcomes:
+    """Per start, how ``first`` played it against ``second`` (:func:`start_outcomes`): the games
+    behind the counts of :func:`compare_strategies`, so that they can be pooled over training seeds."""
+
+    first: str
+    second: str
+    starts: tuple[str, ...]
+    """The starts played by both, in the table's order."""
+    same_winding: np.ndarray
+    """Per start: both swing up the same way (same :func:`winding`)."""
+    right_starts: tuple[str, ...]
+    """The starts on the right side (negative initial angle)."""
+    first_sooner_right: np.ndarray
+    """Per right-side start: ``first`` settles sooner (a method that never settles is never sooner)."""
+    first_less_torque: np.ndarray
+    """Per start: ``first`` spends the smaller mean ``|u|``."""
+    final_theta: dict
+    """Per method, per start: the final ``|theta|`` (rad)."""
+    final_u: dict
+    """Per method, per start: the final ``|u|`` (N m)."""
+    upright: dict
+    """Per method, per start: the final ``|theta|`` is below the success angle (0.1 rad)."""
+
+
+def start_outcomes(table: pd.DataFrame, first: str, second: str, right_starts) -> StartOutcomes:
+    """The paper's statements about two strategies, start by start, from a :func:`strategy_table`.
 
     Parameters
     ----------
     table
         A :func:`strategy_table` holding both methods.
     first, second
-        The two methods (``first`` is the subject of the counts).
+        The two methods (``first`` is the subject of the statements).
     right_starts
         Labels of the starts on the right side of the upright (the paper's "right").
 
     Returns
     -------
-    StrategyComparison
+    StartOutcomes
 
     Notes
     -----
@@ -202,24 +230,48 @@ def compare_strategies(table: pd.DataFrame, first: str, second: str, right_start
         if m not in methods:
             raise ValueError(f"method {m!r} is not in the table; it has {sorted(methods)}")
     wide = table.unstack("method")
+    wide = wide.loc[list(dict.fromkeys(table.index.get_level_values("start")))]
     right_starts = tuple(right_starts)
     unknown = [s for s in right_starts if s not in wide.index]
     if unknown:
         raise ValueError(f"right_starts {unknown} are not starts of the table")
     settle = wide["settles at (s)"].fillna(np.inf)
     sooner = settle.loc[list(right_starts), first] < settle.loc[list(right_starts), second]
-    per = {m: table.xs(m, level="method") for m in (first, second)}
+    final = {m: wide[("final |theta| (rad)", m)].to_numpy(float) for m in (first, second)}
+    return StartOutcomes(
+        first=first,
+        second=second,
+        starts=tuple(wide.index),
+        same_winding=(wide[("winding", first)] == wide[("winding", second)]).to_numpy(bool),
+        right_starts=right_starts,
+        first_sooner_right=sooner.to_numpy(bool),
+        first_less_torque=(wide[("mean |u| (N m)", first)] < wide[("mean |u| (N m)", second)]).to_numpy(bool),
+        final_theta=final,
+        final_u={m: wide[("final |u| (N m)", m)].to_numpy(float) for m in (first, second)},
+        upright={m: final[m] < SUCCESS_ANGLE for m in (first, second)},
+    )
+
+
+def compare_strategies(table: pd.DataFrame, first: str, second: str, right_starts) -> StrategyComparison:
+    """The paper's statements about two strategies, counted over the starts of a :func:`strategy_table`
+    (the counts of :func:`start_outcomes`; the same arguments).
+
+    Returns
+    -------
+    StrategyComparison
+    """
+    per = start_outcomes(table, first, second, right_starts)
     return StrategyComparison(
         first=first,
         second=second,
-        n_starts=len(wide),
-        same_winding=int((wide[("winding", first)] == wide[("winding", second)]).sum()),
-        right_starts=right_starts,
-        first_sooner_right=int(sooner.sum()),
-        first_less_torque=int((wide[("mean |u| (N m)", first)] < wide[("mean |u| (N m)", second)]).sum()),
-        final_theta={m: float(t["final |theta| (rad)"].mean()) for m, t in per.items()},
-        final_u={m: float(t["final |u| (N m)"].mean()) for m, t in per.items()},
-        upright_at_end={m: int((t["final |theta| (rad)"] < SUCCESS_ANGLE).sum()) for m, t in per.items()},
+        n_starts=len(per.starts),
+        same_winding=int(per.same_winding.sum()),
+        right_starts=per.right_starts,
+        first_sooner_right=int(per.first_sooner_right.sum()),
+        first_less_torque=int(per.first_less_torque.sum()),
+        final_theta={m: float(v.mean()) for m, v in per.final_theta.items()},
+        final_u={m: float(v.mean()) for m, v in per.final_u.items()},
+        upright_at_end={m: int(v.sum()) for m, v in per.upright.items()},
     )
 
 

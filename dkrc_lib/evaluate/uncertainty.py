@@ -50,7 +50,8 @@ class Interval:
     seeds: int | tuple[int, int]
     """Training seeds it was computed from (a difference: those of each side)."""
     games: int
-    """Games per seed (0: not the same for every seed)."""
+    """Games per seed (0: not the same for every seed; 1: one value per seed, e.g. a per-seed
+    ratio, and then the bootstrap is one over the seeds alone)."""
     method: str
     level: float = LEVEL
 
@@ -62,8 +63,7 @@ class Interval:
         """One line for the report: what, the interval, and over what it was computed."""
         seeds = " and ".join(map(str, self.seeds)) if isinstance(self.seeds, tuple) else str(self.seeds)
         many = self.seeds != 1
-        over = f"{seeds} seed{'s' * many}" + (
-            f" x {self.games} game{'s' * (self.games != 1)}" if self.games else "")
+        over = f"{seeds} seed{'s' * many}" + (f" x {self.games} games" if self.games > 1 else "")
         return f"{what}: {self.text(fmt)} ({self.level:.0%} {self.method}, {over})"
 
 
