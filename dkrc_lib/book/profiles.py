@@ -81,7 +81,8 @@ class Profile(Config):
     lander_eval_games: int = 100
     """Evaluation games of each lander controller and training seed."""
     lander_train_seeds: int = 5
-    """Training seeds of the lander's DKRC controllers."""
+    """Training seeds of the lander's DKRC controllers (the paper profile: ten, as its verdicts
+    rest on them)."""
     lander_rl_seeds: int = 5
     """Training seeds of lander-ddpg and lander-sb3 (each costs minutes per seed)."""
     lander_ablation_games: int = 10
@@ -192,6 +193,8 @@ PROFILES: dict[str, Profile] = {
         angle_step_deg=1,
         sweep_engine="ray",
         sweep_episodes=20,
+        lander_train_seeds=10,
+        lander_eval_games=50,
     ),
 }
 
