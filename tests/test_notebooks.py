@@ -47,6 +47,18 @@ def test_every_written_chapter_records_its_claims(book):
         assert verdicts <= set(ledger.VERDICTS) - {"not yet tested"}, (claim["id"], verdicts)
 
 
+NOT_LEARNED = {"el-eom", "zoh-matrices", "torque-one-move", "pcc-printed", "el-mpc-range"}
+"""Claims about the paper's Euler-Lagrange model and printed matrices: no learned model, no seeds."""
+
+
+def test_every_verdict_on_a_learned_model_shows_its_interval(book):
+    frame = ledger.report_frame("quick")
+    tested = frame[frame["verdict"] != "not yet tested"]
+    bare = sorted(set(tested.loc[tested["intervals"].map(len) == 0, "id"]) - NOT_LEARNED)
+    assert bare == [], f"verdicts on learned models without an interval over seeds: {bare}"
+    assert NOT_LEARNED <= set(tested["id"])  # the exemptions are claims the book does test
+
+
 @pytest.mark.book
 def test_book_builds_strictly_and_offline(book):
     index = pipeline.build_book(book, strict=True)
