@@ -226,7 +226,7 @@ def test_the_controllers_whose_verdicts_depend_on_seeds_get_more_of_them():
     from dkrc_lib.book.profiles import MORE_SEEDS, get_profile
 
     paper = get_profile("paper")
-    assert MORE_SEEDS == ("dkrc-mpc", "ddpg")
+    assert MORE_SEEDS == ("dkrc-mpc", "ddpg", "dkrc-faithful-mpc")
     assert paper.seeds_for("dkrc-mpc") == list(range(10)) and paper.seeds_for("ddpg") == list(range(10))
     assert paper.seeds_for("dkrc-local-mpc") == list(range(5))
     assert paper.verdict_seed_list() == list(range(10))

@@ -134,12 +134,14 @@ class Profile(Config):
             check_int("dp_grid", n, minimum=2)
 
 
-MORE_SEEDS = ("dkrc-mpc", "ddpg")
+MORE_SEEDS = ("dkrc-mpc", "ddpg", "dkrc-faithful-mpc")
 """Controllers trained on ``verdict_seeds`` seeds instead of ``n_train_seeds``: the verdicts that
-compare them with a threshold or with each other (dkrc-all-starts, dkrc-samples, ddpg-all-starts,
-dkrc-less-training, robust-noise, and chapter 5's strategies) depend on the training seed. A seed
-of dkrc-mpc costs about a minute on 2 cores, one of DDPG with the paper's settings about four; the
-paper profile pays for DDPG's ten with fewer games per ablation row (``n_ablation_episodes``)."""
+compare them with a threshold or with each other (dkrc-all-starts, dkrc-samples, mpc-plan-followed,
+ddpg-all-starts, dkrc-less-training, robust-noise, and chapter 5's strategies) depend on the
+training seed. A seed of dkrc-mpc costs about a minute on 2 cores, one of DDPG with the paper's
+settings about four; the faithful controller's lifts are trained on these seeds for chapter 2
+anyway. The paper profile pays for DDPG's ten with fewer games per ablation row
+(``n_ablation_episodes``)."""
 
 FEWER_SEEDS = ("sb3-ddpg",)
 """Reference agents trained on ``reference_seeds`` seeds: no verdict rests on them, and the three
