@@ -30,7 +30,8 @@ import numpy as np
 
 from ..config import check_int
 
-__all__ = ["Interval", "mean_interval", "difference_interval", "share_interval", "compare", "verdict",
+__all__ = ["Interval", "mean_interval", "difference_interval", "share_interval", "compare", "all_of", "any_of",
+           "verdict",
            "N_BOOT", "LEVEL"]
 
 N_BOOT = 4000
@@ -159,6 +160,34 @@ def compare(interval: Interval, threshold: float, higher: bool = True) -> str:
     return "inconclusive"
 
 
+def _checked(outcomes, allow_empty: bool = False) -> tuple[str, ...]:
+    outcomes = tuple(outcomes)
+    for o in outcomes:
+        if o not in _OUTCOMES:
+            raise ValueError(f"an outcome must be one of {_OUTCOMES}, got {o!r}")
+    if not outcomes and not allow_empty:
+        raise ValueError("need at least one outcome")
+    return outcomes
+
+
+def all_of(*outcomes: str) -> str:
+    """The outcome of "every condition holds": ``"holds"`` if all hold, ``"fails"`` if one fails,
+    else ``"inconclusive"``."""
+    outcomes = _checked(outcomes)
+    if all(o == "holds" for o in outcomes):
+        return "holds"
+    return "fails" if "fails" in outcomes else "inconclusive"
+
+
+def any_of(*outcomes: str) -> str:
+    """The outcome of "some condition holds": ``"holds"`` if one holds, ``"fails"`` if all fail,
+    else ``"inconclusive"``."""
+    outcomes = _checked(outcomes)
+    if "holds" in outcomes:
+        return "holds"
+    return "fails" if all(o == "fails" for o in outcomes) else "inconclusive"
+
+
 def verdict(*outcomes: str, partly: Sequence[str] = ()) -> str:
     """The ledger's verdict from the outcomes of a claim's conditions (:func:`compare`).
 
@@ -167,9 +196,7 @@ def verdict(*outcomes: str, partly: Sequence[str] = ()) -> str:
     weaker reading, e.g. on a named variant) holds, *inconclusive* if none of them fails,
     and *not reproduced* else.
     """
-    for o in (*outcomes, *partly):
-        if o not in _OUTCOMES:
-            raise ValueError(f"an outcome must be one of {_OUTCOMES}, got {o!r}")
+    _checked((*outcomes, *partly), allow_empty=True)
     if all(o == "holds" for o in outcomes):
         return "reproduced"
     if "fails" not in outcomes:
