@@ -17,7 +17,7 @@ import json
 import numpy as np
 
 from dkrc_lib import registry
-from dkrc_lib.book.profiles import profile_names
+from dkrc_lib.profiles import profile_names
 from dkrc_lib.control.lander import lander_games
 from dkrc_lib.evaluate.rollouts import random_starts
 

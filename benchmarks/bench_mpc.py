@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from dkrc_lib import registry
-from dkrc_lib.book.profiles import profile_names
+from dkrc_lib.profiles import profile_names
 from dkrc_lib.control import policies
 from dkrc_lib.evaluate import rollouts
 

@@ -6,7 +6,7 @@ import argparse
 import ast
 import sys
 
-from .book.profiles import profile_names
+from .profiles import profile_names
 from .config import RunError, check_int
 
 __all__ = ["main"]
@@ -50,9 +50,9 @@ def _evaluate(args) -> None:
 
     if args.name not in registry.names():
         raise ValueError(f"unknown controller {args.name!r}; choose from {', '.join(registry.names())}")
-    seed = rollouts.EVAL_SEED if args.seed is None else args.seed
+    seed = rollouts.EVAL_SEED if args.eval_seed is None else args.eval_seed
     controller = registry.load(args.name, args.profile, args.train_seed)
-    lander = args.name.startswith("lander-")
+    lander = registry.CONTROLLERS[args.name].system == "lander"
     if lander:  # the Lunar Lander's games (landed = at rest between the flags)
         from .control.lander import evaluate_lander
 
@@ -63,7 +63,7 @@ def _evaluate(args) -> None:
         res = rollouts.evaluate(controller, args.episodes, seed, progress=not args.json)
     summary = {
         "controller": args.name, "profile": args.profile, "train_seed": args.train_seed,
-        "episodes": args.episodes, "seed": seed, "mean_return": res["mean"], "std_return": res["std"],
+        "episodes": args.episodes, "eval_seed": seed, "mean_return": res["mean"], "std_return": res["std"],
         "ci95_return": res["ci95"], "success_rate": res["success_rate"],
         "median_ms_per_step": res["median_ms"], "p95_ms_per_step": res["p95_ms"],
         "train_samples": getattr(controller, "train_samples", 0),
@@ -129,7 +129,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("evaluate", help="evaluate a controller on games from random starts")
     ev.add_argument("name", help="controller name (see dkrc_lib.registry)")
     ev.add_argument("--episodes", type=_positive_int, default=100)
-    ev.add_argument("--seed", type=_nonneg_int, default=None, help="seed of the random starts (default: the book's evaluation seed)")
+    ev.add_argument("--eval-seed", type=_nonneg_int, default=None,
+                    help="seed of the random starts (default: the book's evaluation seed)")
     ev.add_argument("--train-seed", type=_nonneg_int, default=0, help="training seed of a learned controller")
     ev.add_argument("--profile", choices=profile_names(), default="paper")
     ev.add_argument("--json", action="store_true", help="print the summary as JSON")

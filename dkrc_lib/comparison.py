@@ -3,48 +3,46 @@
 from __future__ import annotations
 
 import hashlib
-import sys
 
 import numpy as np
 import pandas as pd
 
 from . import registry
 from .artifacts import ArtifactError, read_json, write_json
-from .book.inputs import library_hash
-from .book.paths import results_dir
-from .book.profiles import get_profile
+from .codekeys import library
 from .config import check_int
 from .evaluate.metrics import mean_ci
 from .evaluate.rollouts import EVAL_SEED, evaluate
-from .learn.nets import one_torch_thread
+from .paths import results_dir
+from .profiles import get_profile
+from .workers import run as run_in_workers
 
-__all__ = ["code_hash", "cache_key", "evaluate_all", "evaluate_controllers", "seed_games", "summarise"]
+__all__ = ["code_key", "cache_key", "evaluate_all", "evaluate_controllers", "seed_games", "summarise"]
+
+_GAMES = "dkrc_lib.evaluate.rollouts"
+"""The module that plays and summarises the games of an evaluation."""
 
 
-def code_hash() -> str:
-    """Hash of the library's source: cached evaluations are reused only by the same code."""
-    return library_hash()
+def code_key(name: str) -> str:
+    """Key of the code an evaluation of controller ``name`` runs: the controller's run-time code and
+    the games' (:func:`dkrc_lib.registry.code_modules`, with their imports)."""
+    return library().key([*registry.code_modules(name), _GAMES])
 
 
 def cache_key(name: str, profile: str, seed: int) -> dict:
-    """What a cached evaluation of a controller depends on: the library's code and its artifacts."""
+    """What a cached evaluation of a controller depends on: the code it runs and its artifacts."""
     h = hashlib.sha256()
     for path in registry.controller_artifacts(name, profile, seed):
         if path.exists():
             h.update(path.read_bytes())
-    return {"code": code_hash(), "artifacts": h.hexdigest()[:16]}
-
-
-_FORKED: tuple = ([], False)
-"""The jobs a forked evaluation worker reads (set before forking)."""
+    return {"code": code_key(name), "artifacts": h.hexdigest()[:16]}
 
 
 _SUMMARY_KEYS = ("returns", "successes", "mean", "std", "ci95", "success_rate", "median_ms", "p95_ms")
 
 
-def _evaluate_forked(i: int) -> dict:
-    jobs, keep = _FORKED
-    c, episodes, eval_seed, *options = jobs[i]
+def _evaluate_job(job) -> dict:
+    (c, episodes, eval_seed, *options), keep = job
     full = evaluate(c, episodes, eval_seed, **(options[0] if options else {}))
     return {k: full[k] for k in _SUMMARY_KEYS + (("trajectories",) if keep else ())}
 
@@ -52,28 +50,13 @@ def _evaluate_forked(i: int) -> dict:
 def evaluate_all(jobs: list, workers: int = 2, trajectories: bool = False) -> list[dict]:
     """``evaluate`` each ``(controller, episodes, eval_seed[, options])`` job (``options``: more
     arguments of :func:`~dkrc_lib.evaluate.rollouts.evaluate`, e.g. ``{"noise": (0.6, 1.0)}``),
-    in ``workers`` forked processes; returns each job's returns, successes and summary, and with
-    ``trajectories`` its games as well.
+    ``workers`` at a time (:func:`dkrc_lib.workers.run`); returns each job's returns, successes and
+    summary, and with ``trajectories`` its games as well.
 
     Each game is deterministic, so the results equal those of a serial run; only the
     measured ms per step can differ slightly, as two games share the machine.
     """
-    import concurrent.futures as cf
-    import multiprocessing as mp
-
-    global _FORKED
-    ray = sys.modules.get("ray")
-    if ray is not None and ray.is_initialized():
-        workers = 1  # never fork a Ray driver: its connections do not survive a fork
-    _FORKED = (jobs, bool(trajectories))  # forked workers inherit the loaded controllers
-    try:
-        if workers <= 1 or len(jobs) <= 1:
-            return [_evaluate_forked(i) for i in range(len(jobs))]
-        with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork"),
-                                    initializer=one_torch_thread) as pool:
-            return list(pool.map(_evaluate_forked, range(len(jobs))))
-    finally:
-        _FORKED = ([], False)
+    return run_in_workers(_evaluate_job, [(job, bool(trajectories)) for job in jobs], workers)
 
 
 def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: int = EVAL_SEED,
@@ -81,16 +64,17 @@ def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: i
     """Evaluate controllers on the same ``episodes`` random starts (of ``eval_seed``).
 
     Learned controllers are evaluated once per training seed (default: each one's seeds in the
-    profile, :meth:`~dkrc_lib.book.profiles.Profile.seeds_for`), the others once. Returns a table
+    profile, :func:`~dkrc_lib.registry.seeds_for`), the others once. Returns a table
     with one row per (controller, training seed) and the raw results keyed the same way (their
     ``returns`` and ``successes``). With ``cache``, results are kept in
     ``data/results/<profile>/evaluations/`` and reused by a later chapter of the
-    build only when the library's code and the controller's artifacts are unchanged.
+    build only when the code the evaluation runs and the controller's artifacts are unchanged
+    (:func:`cache_key`).
     The evaluations not cached run in ``workers`` processes side by side.
     """
-    scale = get_profile(profile)
+    prof = get_profile(profile)
     given = None if seeds is None else list(seeds)
-    episodes = scale.n_eval_episodes if episodes is None else check_int("episodes", episodes)
+    episodes = prof.n_eval_episodes if episodes is None else check_int("episodes", episodes)
     workers = check_int("workers", workers)
     unknown = [n for n in names if n not in registry.CONTROLLERS]
     if unknown:
@@ -98,10 +82,10 @@ def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: i
     loaded, raw, todo = {}, {}, []
     for name in names:
         learned = registry.CONTROLLERS[name].learned
-        for s in ((scale.seeds_for(name) if given is None else given) if learned else [0]):
-            c = registry.load(name, scale.name, s)  # trains a missing artifact here, once
-            key = cache_key(name, scale.name, s)
-            path = results_dir(scale.name) / "evaluations" / f"{name}-seed{s}-{episodes}games-starts{eval_seed}.json"
+        for s in ((registry.seeds_for(name, prof) if given is None else given) if learned else [0]):
+            c = registry.load(name, prof.name, s)  # trains a missing artifact here, once
+            key = cache_key(name, prof.name, s)
+            path = results_dir(prof.name) / "evaluations" / f"{name}-seed{s}-{episodes}games-starts{eval_seed}.json"
             loaded[(name, s)] = c
             if cache and path.exists():
                 try:

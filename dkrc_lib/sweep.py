@@ -26,8 +26,8 @@ from pathlib import Path
 
 from . import registry
 from .artifacts import atomic_write_bytes, write_json
-from .book.paths import data_dir, data_root, results_dir
-from .book.profiles import get_profile
+from .paths import data_dir, data_root, results_dir
+from .profiles import get_profile
 from .config import RunError, check_choice, check_int, check_seed
 from .evaluate.rollouts import EVAL_SEED, evaluate
 
@@ -133,17 +133,17 @@ def run_sweep(name: str, profile: str, seeds, values: dict[str, list] | None = N
     ValueError
         For an unknown controller, setting, engine, or a bad value, before any work.
     """
-    scale = get_profile(profile)
+    prof = get_profile(profile)
     check_choice("engine", engine, ENGINES)
     if address is not None and engine != "ray":
         raise ValueError("--address needs --engine ray")
     seeds = [check_seed(s) for s in seeds]
     if not seeds:
         raise ValueError("a sweep needs at least one seed")
-    episodes = scale.n_eval_episodes if episodes is None else check_int("episodes", episodes)
-    combos = grid(name, values or {}, scale.name)
+    episodes = prof.n_eval_episodes if episodes is None else check_int("episodes", episodes)
+    combos = grid(name, values or {}, prof.name)
     jobs = [(settings, seed) for settings in combos for seed in seeds]
-    inputs = [_artifacts_for(name, scale.name, seed, settings) for settings, seed in jobs]
+    inputs = [_artifacts_for(name, prof.name, seed, settings) for settings, seed in jobs]
     rows: list[dict | None] = [None] * len(jobs)
 
     def finish(i: int, row: dict, artifacts_out: dict[str, bytes]) -> None:
@@ -160,7 +160,7 @@ def run_sweep(name: str, profile: str, seeds, values: dict[str, list] | None = N
 
     if engine == "serial":
         for i, ((settings, seed), blobs) in enumerate(zip(jobs, inputs)):
-            finish(i, *run_task(name, scale.name, seed, settings, episodes, blobs))
+            finish(i, *run_task(name, prof.name, seed, settings, episodes, blobs))
         return rows  # type: ignore[return-value]
 
     import ray
@@ -178,7 +178,7 @@ def run_sweep(name: str, profile: str, seeds, values: dict[str, list] | None = N
                              f"{str(err).splitlines()[0] if str(err) else ''}") from None
     try:
         remote = ray.remote(num_cpus=1)(run_task)
-        pending = {remote.remote(name, scale.name, seed, settings, episodes, blobs): i
+        pending = {remote.remote(name, prof.name, seed, settings, episodes, blobs): i
                    for i, ((settings, seed), blobs) in enumerate(zip(jobs, inputs))}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)

@@ -32,7 +32,7 @@ def tiny_profile(monkeypatch, data_dir):
 
     Artifacts go to the test's private data folder.
     """
-    from dkrc_lib.book import profiles
+    from dkrc_lib import profiles
 
     tiny = profiles.get_profile("quick").replace(
         name="tiny", description="unit tests", dkrc_transitions=200, dkrc_epochs=1,

@@ -142,4 +142,4 @@ def test_evaluate_prints_json(capsys):
     from dkrc_lib.evaluate import rollouts
 
     res = rollouts.evaluate(registry.load("el-lqr", "quick"), 2)  # the same games as the CLI's
-    assert out["mean_return"] == pytest.approx(res["mean"]) and out["seed"] == rollouts.EVAL_SEED
+    assert out["mean_return"] == pytest.approx(res["mean"]) and out["eval_seed"] == rollouts.EVAL_SEED

@@ -59,7 +59,7 @@ def test_changed_artifacts_force_a_new_evaluation(evaluations, data_dir, tmp_pat
 
 def test_changed_code_forces_a_new_evaluation(evaluations, data_dir, monkeypatch):
     comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
-    monkeypatch.setattr(comparison, "code_hash", lambda: "0123456789abcdef")
+    monkeypatch.setattr(comparison, "code_key", lambda name: "0123456789abcdef")
     comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
     assert len(evaluations) == 2
 
@@ -87,18 +87,16 @@ def test_learned_controllers_are_evaluated_per_training_seed(evaluations, tiny_p
 
 
 def test_cache_key_is_the_code_and_the_artifacts_bytes(data_dir):
-    assert comparison.cache_key("el-lqr", "quick", 0) == {"code": comparison.code_hash(),
+    assert comparison.cache_key("el-lqr", "quick", 0) == {"code": comparison.code_key("el-lqr"),
                                                          "artifacts": hashlib.sha256(b"").hexdigest()[:16]}
-    # the code hash covers every source file of the library, by path and content
-    root = Path(comparison.__file__).parent
-    h = hashlib.sha256()
-    for path in sorted(root.rglob("*.py")):
-        h.update(str(path.relative_to(root)).encode())
-        h.update(path.read_bytes())
-    from dkrc_lib.book import inputs
+    # the code key covers the controller's run-time code and the games', with what they import
+    from dkrc_lib import codekeys
 
-    inputs.library_hash.cache_clear()
-    assert comparison.code_hash() == h.hexdigest()[:16]
+    modules = codekeys.library().closure(["dkrc_lib.control.policies", "dkrc_lib.evaluate.rollouts"])
+    assert comparison.code_key("el-lqr") == codekeys.library().key(modules)
+    assert "dkrc_lib.control.mpc" in modules and "dkrc_lib.learn.ddpg" not in modules
+    assert "dkrc_lib.control.mpc" not in codekeys.library().closure(
+        [*registry.code_modules("ddpg"), "dkrc_lib.evaluate.rollouts"])
 
 
 def test_summarise_pools_the_games_of_every_seed():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from dkrc_lib import config
-from dkrc_lib.book import paper, profiles
+from dkrc_lib import paper, profiles
 from dkrc_lib.learn.ddpg import DDPGConfig
 from dkrc_lib.learn.dkrc import DKRCConfig
 from dkrc_lib.learn.sb3 import SB3Config

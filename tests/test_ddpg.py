@@ -4,11 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from dkrc_lib import artifacts, registry
+from dkrc_lib import artifacts, recipes, registry, trained
+from dkrc_lib.learn.actor import ActorPolicy
 from dkrc_lib.learn import ddpg
-from dkrc_lib.book.inputs import training_code_hash
 
-CODE = f"code-{training_code_hash()}"
 
 
 def test_soft_update_is_the_papers_formula():
@@ -61,13 +60,13 @@ def test_tiny_training_is_deterministic_and_round_trips(tmp_path):
     assert len(p1.history["critic_loss"]) == 2 and all(np.isfinite(p1.history["critic_loss"]))
     assert abs(p1.act(obs)[0]) <= 2.0 and p1.train_samples == 300
     stem = p1.save(tmp_path / "p")
-    back = ddpg.DDPGPolicy.load(stem, cfg=cfg, seed=2)
+    back = ActorPolicy.load(stem, cfg=cfg, seed=2)
     np.testing.assert_array_equal(back.act(obs), p1.act(obs))
     assert back.cfg == cfg and back.history == p1.history
     with pytest.raises(artifacts.ArtifactError, match="config is"):
-        ddpg.DDPGPolicy.load(stem, cfg=cfg.replace(gamma=0.99))
+        ActorPolicy.load(stem, cfg=cfg.replace(gamma=0.99))
     with pytest.raises(artifacts.ArtifactError, match="seed is 2, expected 0"):
-        ddpg.DDPGPolicy.load(stem, seed=0)
+        ActorPolicy.load(stem, cfg=cfg, seed=0)
 
 
 def test_policy_acts_with_twice_the_actor_and_refuses_bad_observations():
@@ -76,7 +75,7 @@ def test_policy_acts_with_twice_the_actor_and_refuses_bad_observations():
         for p in actor.parameters():
             p.zero_()
         actor.net[-2].bias.fill_(0.5)  # tanh(0.5) whatever the observation
-    policy = ddpg.DDPGPolicy(actor, ddpg.DDPGConfig(), {}, 0.0, 0)
+    policy = ActorPolicy(actor, ddpg.DDPGConfig(), {}, 0.0, 0)
     out = policy.act(np.array([1.0, 0.0, 0.0]))
     assert out.dtype == np.float32 and out.shape == (1,)
     assert out[0] == pytest.approx(2 * np.tanh(0.5), rel=1e-6)
@@ -87,14 +86,14 @@ def test_policy_acts_with_twice_the_actor_and_refuses_bad_observations():
 def test_ddpg_controllers_load_and_train_once(tiny_profile, data_dir, monkeypatch):
     c = registry.load("ddpg", "tiny", 0)
     assert c.name == "ddpg" and c.train_samples == 100
-    assert (data_dir / "artifacts" / "tiny" / CODE / "ddpg-paper-seed0.json").exists()
-    assert c.cfg == registry.ddpg_config("tiny") and c.cfg.learning_starts == 50
+    assert trained.model_files("ddpg", "tiny", 0)[0].exists()
+    assert c.cfg == recipes.ddpg_config("tiny") and c.cfg.learning_starts == 50
     monkeypatch.setattr(ddpg, "train_ddpg", lambda *a, **k: pytest.fail("retrained an existing artifact"))
     again = registry.load("ddpg", "tiny", 0)
     obs = np.array([1.0, 0.0, 0.0], dtype=np.float32)
     np.testing.assert_array_equal(c.act(obs), again.act(obs))
-    with pytest.raises(ValueError, match="(?i)unknown ddpg variant 'td3'"):
-        registry.load_ddpg("td3", "tiny", 0)
+    with pytest.raises(ValueError, match="unknown model 'td3'"):
+        trained.load_model("td3", "tiny", 0)
 
 
 def test_the_lander_config_is_the_paper_table_on_another_environment():
@@ -102,7 +101,7 @@ def test_the_lander_config_is_the_paper_table_on_another_environment():
     assert lander_cfg.to_dict() == paper_cfg.to_dict()  # the environment is the class, not a field
     assert "env" not in paper_cfg.to_dict() and (paper_cfg.env, lander_cfg.env) == ("pendulum", "lander")
     actor = ddpg.Actor((8, 8), obs_dim=8, act_dim=2)
-    policy = ddpg.DDPGPolicy(actor, lander_cfg, {}, 0.0, 0)
+    policy = ActorPolicy(actor, lander_cfg, {}, 0.0, 0)
     out = policy.act(np.zeros(8, np.float32))
     assert out.shape == (2,) and out.dtype == np.float32 and np.all(np.abs(out) <= 1)
     with pytest.raises(ValueError, match=r"expected an observation of shape \(8,\), got \(3,\)"):

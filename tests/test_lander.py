@@ -5,22 +5,20 @@ import numpy as np
 import pytest
 import torch
 
-from dkrc_lib import envs, registry
+from dkrc_lib import envs, registry, trained
 from dkrc_lib.control import lander
 from dkrc_lib.learn import dkrc
 from dkrc_lib.learn.transitions import Transitions, collect_lander_transitions, lander_windows
 
 LANDER_NAMES = ["lander-dkrc-faithful-mpc", "lander-dkrc-mpc", "lander-dkrc-linear-mpc", "lander-heuristic",
                 "lander-ddpg", "lander-sb3"]
-from dkrc_lib.book.inputs import training_code_hash
 
-CODE = f"code-{training_code_hash()}"
 
 
 @pytest.fixture
 def tiny_lander(tiny_profile, monkeypatch):
     """The tiny profile with lander budgets small enough for unit tests."""
-    from dkrc_lib.book import profiles
+    from dkrc_lib import profiles
 
     tiny = tiny_profile.replace(lander_games=12, lander_faithful_games=8, lander_bilinear_steps=3,
                                 lander_dkrc_epochs=1, lander_ddpg_steps=80, lander_sb3_steps=16_384,
@@ -152,7 +150,7 @@ def test_the_pendulums_lift_is_unchanged_by_default():
 # -- the controllers -----------------------------------------------------------------------------
 def test_lander_names_are_registered_and_unknown_ones_refused():
     for name in LANDER_NAMES:
-        assert name in registry.names() and registry.CONTROLLERS[name].env == "lander"
+        assert name in registry.names() and registry.CONTROLLERS[name].system == "lander"
     with pytest.raises(ValueError, match="unknown controller 'lander-magic'; choose from .*lander-dkrc-mpc"):
         registry.load("lander-magic")
     with pytest.raises(ValueError, match="takes no setting 'horizon'"):
@@ -198,10 +196,11 @@ def test_every_lander_controller_keeps_its_actions_in_bounds(name, tiny_lander):
 
 
 def test_lander_artifacts_are_keyed_like_the_others(data_dir):
-    assert registry.artifact_stem("lander-bilinear", "bilinear", "quick", 2) == \
-        data_dir / "artifacts" / "quick" / CODE / "lander-bilinear-bilinear-seed2"
-    assert [p.name for p in registry.controller_artifacts("lander-sb3", "quick", 1)] == \
-        ["lander-sb3-ppo-seed1.json", "lander-sb3-ppo-seed1.safetensors"]
+    stem = trained.model_stem("lander-bilinear", "quick", 2)
+    assert stem.parent == data_dir / "artifacts" / "quick" and stem.name.startswith("lander-bilinear-seed2-")
+    ppo = trained.model_stem("lander-ppo", "quick", 1)
+    assert registry.controller_artifacts("lander-sb3", "quick", 1) == [ppo.with_suffix(".json"),
+                                                                       ppo.with_suffix(".safetensors")]
     assert registry.controller_artifacts("lander-heuristic", "quick", 0) == []
 
 

@@ -3,7 +3,8 @@
 import pandas as pd
 import pytest
 
-from dkrc_lib.book import ledger, pages, paper
+from dkrc_lib import paper, registry
+from dkrc_lib.book import ledger, pages
 from report_page import missing_ledger_rows, report_rows
 
 
@@ -121,10 +122,12 @@ def test_two_builds_agree_unless_a_firm_verdict_flips(data_dir, capsys):
 
 
 def test_the_alternative_seeds_profile_is_the_paper_profile_on_disjoint_seeds():
-    from dkrc_lib.book.profiles import get_profile
+    from dkrc_lib.profiles import get_profile
 
     paper, alt = get_profile("paper"), get_profile("paper-alt-seeds")
     assert alt.replace(name="paper", description=paper.description, first_seed=0) == paper
     for name in ("dkrc-mpc", "ddpg", "dkrc-faithful-mpc", "lander-ddpg", "lander-dkrc-mpc"):
-        assert paper.seeds_for(name) and not set(paper.seeds_for(name)) & set(alt.seeds_for(name))
-    assert alt.seeds_for("dkrc-mpc") == list(range(10, 20)) and alt.seeds_for("lander-sb3") == list(range(10, 15))
+        ours, theirs = registry.seeds_for(name, paper), registry.seeds_for(name, alt)
+        assert ours and not set(ours) & set(theirs)
+    assert registry.seeds_for("dkrc-mpc", alt) == list(range(10, 20))
+    assert registry.seeds_for("lander-sb3", alt) == list(range(10, 15))

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from dkrc_lib.book import paper
+from dkrc_lib import paper
 from dkrc_lib.evaluate import metrics
 
 

@@ -10,7 +10,8 @@ import jupytext
 import pytest
 
 import browser
-from dkrc_lib.book import animation, ledger, paper, pipeline
+from dkrc_lib import paper
+from dkrc_lib.book import animation, ledger, pipeline
 from report_page import missing_ledger_rows
 
 ANIMATED = {"chapters/05_strategies.html", "chapters/06_robustness.html", "chapters/07_lunar_lander.html"}

@@ -109,23 +109,23 @@ def test_solve_dp_refuses_tiny_grids():
 
 
 def test_the_value_grid_is_solved_once_and_kept_on_disk(data_dir, monkeypatch):
-    from dkrc_lib import artifacts, registry
+    from dkrc_lib import artifacts, codekeys
     from dkrc_lib.control import optimal
 
-    registry._value_grid.cache_clear()
-    first = registry._value_grid("quick", (21, 11), 5, 4)
+    optimal.value_grid.cache_clear()
+    first = optimal.value_grid("quick", (21, 11), 5, 4)
     stem = data_dir / "results" / "quick" / "optimal" / "value-grid-21x11-a5-s4"
     assert stem.with_suffix(".safetensors").exists()
-    registry._value_grid.cache_clear()
-    monkeypatch.setattr(registry, "solve_dp", lambda *a, **k: pytest.fail("solved again"))
-    again = registry._value_grid("quick", (21, 11), 5, 4)
+    optimal.value_grid.cache_clear()
+    monkeypatch.setattr(optimal, "solve_dp", lambda *a, **k: pytest.fail("solved again"))
+    again = optimal.value_grid("quick", (21, 11), 5, 4)
     np.testing.assert_array_equal(first.V, again.V)
     np.testing.assert_array_equal(first.theta, again.theta)
     # a grid of other code is not taken: it is solved again (here: refused by the fake solver)
-    monkeypatch.setattr(registry, "library_hash", lambda: "other-code")
-    registry._value_grid.cache_clear()
+    monkeypatch.setattr(codekeys.CodeBase, "key", lambda self, modules: "other-code")
+    optimal.value_grid.cache_clear()
     with pytest.raises(pytest.fail.Exception, match="solved again"):
-        registry._value_grid("quick", (21, 11), 5, 4)
+        optimal.value_grid("quick", (21, 11), 5, 4)
     with pytest.raises(artifacts.ArtifactError, match="code is"):
-        optimal.ValueGrid.load(stem, expect={"code": "other-code"})
-    registry._value_grid.cache_clear()
+        optimal.ValueGrid.load(stem, expect={"code": "another-code"})
+    optimal.value_grid.cache_clear()

@@ -1,9 +1,10 @@
-"""Values and claims transcribed from the paper (dkrc_lib.book.paper)."""
+"""Values and claims transcribed from the paper (dkrc_lib.paper)."""
 
 import numpy as np
 import pytest
 
-from dkrc_lib.book import paper, pipeline
+from dkrc_lib import paper
+from dkrc_lib.book import pipeline
 
 
 def test_paper_values_parse_with_their_precision():

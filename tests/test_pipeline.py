@@ -5,7 +5,8 @@ import textwrap
 
 import pytest
 
-from dkrc_lib.book import pipeline, profiles
+from dkrc_lib import profiles
+from dkrc_lib.book import pipeline
 
 
 def test_profiles_are_defined_once_and_refuse_unknown_names():
@@ -259,7 +260,7 @@ READER = _chapter('''
     ```
 
     ```{code-cell} ipython3
-    from dkrc_lib.book.inputs import record_read
+    from dkrc_lib.reads import record_read
 
     record_read(path)
     print(open(path).read())
@@ -295,11 +296,26 @@ def test_a_chapter_runs_again_only_when_an_input_changed(notebooks, tmp_path, da
 
 
 def test_reads_inside_a_sweep_task_folder_are_not_a_chapters_inputs(tmp_path, monkeypatch):
-    from dkrc_lib.book import inputs, paths
+    from dkrc_lib import paths, reads
 
     log = tmp_path / "reads.txt"
-    monkeypatch.setenv(inputs.READS_ENV, str(log))
-    inputs.record_read(tmp_path / "kept.json")
+    monkeypatch.setenv(reads.READS_ENV, str(log))
+    reads.record_read(tmp_path / "kept.json")
     with paths.data_root(tmp_path / "task"):
-        inputs.record_read(tmp_path / "task" / "artifact.json")
-    assert inputs.reads_of(log) == [str((tmp_path / "kept.json").resolve())]
+        reads.record_read(tmp_path / "task" / "artifact.json")
+    assert reads.reads_of(log) == [str((tmp_path / "kept.json").resolve())]
+
+
+def test_the_read_log_lists_the_modules_a_chapter_imported_apart_from_its_files(tmp_path, monkeypatch):
+    import sys
+
+    from dkrc_lib import reads
+
+    log = tmp_path / "reads.txt"
+    monkeypatch.setenv(reads.READS_ENV, str(log))
+    reads.record_read(tmp_path / "kept.json")
+    reads.record_modules()
+    modules = reads.modules_of(log)
+    assert "dkrc_lib.reads" in modules and all(m in sys.modules for m in modules)
+    assert all(m == "dkrc_lib" or m.startswith("dkrc_lib.") for m in modules)
+    assert reads.reads_of(log) == [str((tmp_path / "kept.json").resolve())]

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dkrc_lib import envs
-from dkrc_lib.control import local, lqr, mpc, policies
+from dkrc_lib.control import local, lqr, mpc, optimal, policies
 from dkrc_lib.control.optimal import ValueGrid
 from dkrc_lib.evaluate import rollouts
 from dkrc_lib.models.costs import OBS_Q, TORQUE_R
@@ -79,7 +79,7 @@ def test_lifted_mpc_at_the_books_horizon_moves_like_the_lqr():
 
 
 def test_el_mpc_first_move_is_its_qps_optimum():
-    from dkrc_lib.book import paper
+    from dkrc_lib import paper
 
     A, B = paper.matrix("A_d"), paper.matrix("B_d")
     policy = policies.StateMPC(A, B)
@@ -165,7 +165,7 @@ def test_dp_controller_looks_one_step_ahead():
     c = 0.01
     V = np.stack([np.zeros_like(W), c * W])
     grid = ValueGrid(TH[:, 0], W[0], V, np.linspace(-2, 2, 5))
-    policy = policies.DPController(grid, n_actions=161)
+    policy = optimal.DPController(grid, n_actions=161)
     u = policy.act(envs.state_to_obs(0.0, 1.0))
     assert u[0] == pytest.approx(-0.15 * c / 0.002, abs=1e-6)
     assert policy.t == 1
@@ -179,7 +179,7 @@ def test_the_optimum_upright_game_costs_nothing():
     from dkrc_lib.control import optimal
 
     grid = optimal.solve_dp(31, 21, n_actions=9, steps=20)
-    tr = rollouts.rollout(policies.DPController(grid), 0.0, 0.0, steps=20)
+    tr = rollouts.rollout(optimal.DPController(grid), 0.0, 0.0, steps=20)
     assert tr.ret == pytest.approx(0.0, abs=1e-9)
 
 
@@ -192,7 +192,7 @@ def _all_policies():
         "LocalMPC": policies.LocalMPC(local.TrueLocalModel(), horizon=5),
         "StateMPC": policies.StateMPC(A3, B3, horizon=5),
         "AngleLQR": policies.AngleLQR([[1.0, 1.0]]),
-        "DPController": policies.DPController(grid),
+        "DPController": optimal.DPController(grid),
     }
 
 

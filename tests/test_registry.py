@@ -1,19 +1,18 @@
 """Controllers by name, trained or loaded (dkrc_lib.registry)."""
 
 import json
+import re
 
 import numpy as np
 import pytest
 
-from dkrc_lib import artifacts, envs, registry
-from dkrc_lib.control import policies
+from dkrc_lib import artifacts, envs, recipes, registry, trained
+from dkrc_lib.control import local, policies
+from dkrc_lib.control.lqr import dlqr
 from dkrc_lib.evaluate import rollouts
 from dkrc_lib.learn import dkrc
 from dkrc_lib.models import theta_zoh
 from dkrc_lib.models.costs import STATE_Q, TORQUE_R
-from dkrc_lib.book.inputs import training_code_hash
-
-CODE = f"code-{training_code_hash()}"
 
 
 def _zero_torque(obs):
@@ -31,8 +30,14 @@ def test_names_are_the_books():
                        "dkrc-mpc", "dkrc-linear-mpc", "dkrc-local-mpc", "ddpg", "sb3-ddpg",
                        "lander-dkrc-faithful-mpc", "lander-dkrc-mpc", "lander-dkrc-linear-mpc", "lander-ddpg",
                        "lander-sb3"}
-    assert {n for n in registry.names() if registry.CONTROLLERS[n].env == "lander"} == \
-        {n for n in registry.names() if n.startswith("lander-")}
+    assert set(registry.names("lander")) == {n for n in registry.names() if n.startswith("lander-")}
+    assert set(registry.names("pendulum")) | set(registry.names("lander")) == set(registry.names())
+    with pytest.raises(ValueError, match="unknown system 'cartpole'"):
+        registry.names("cartpole")
+
+
+def test_no_description_claims_a_best_variant():
+    assert not [d for d in registry.describe().values() if "best" in d or "my-label" in d]
 
 
 def test_load_refuses_unknown_names_profiles_and_bad_seeds():
@@ -43,38 +48,44 @@ def test_load_refuses_unknown_names_profiles_and_bad_seeds():
     with pytest.raises(ValueError, match="seed must be an integer >= 0, got -1"):
         registry.load("el-mpc", seed=-1)
     with pytest.raises(ValueError, match="unknown DKRC variant 'bilinear'; choose from faithful, state-kept"):
-        registry.dkrc_config("bilinear", "quick")
+        recipes.dkrc_config("bilinear", "quick")
 
 
 def test_artifact_stems_and_files(data_dir):
-    stem = registry.artifact_stem("dkrc", "state-kept", "quick", 3)
-    assert stem == data_dir / "artifacts" / "quick" / CODE / "dkrc-state-kept-seed3"
+    stem = trained.model_stem("dkrc-state-kept", "quick", 3)
+    assert stem.parent == data_dir / "artifacts" / "quick"
+    assert re.fullmatch(r"dkrc-state-kept-seed3-[0-9a-f]{12}", stem.name)
     assert registry.controller_artifacts("el-lqr", "quick", 0) == []
+    faithful = trained.model_stem("dkrc-faithful", "quick", 1)
     assert registry.controller_artifacts("dkrc-faithful-lqr", "quick", 1) == [
-        data_dir / "artifacts" / "quick" / CODE / "dkrc-faithful-seed1.json",
-        data_dir / "artifacts" / "quick" / CODE / "dkrc-faithful-seed1.safetensors"]
-    assert registry.controller_artifacts("sb3-ddpg", "quick", 0)[0].name == "ddpg-sb3-seed0.json"
-    with pytest.raises(ValueError, match="unknown artifact kind 'ppo'"):
-        registry.artifact_stem("ppo", "paper", "quick", 0)
-    with pytest.raises(ValueError, match="unknown dkrc variant 'kept'"):
-        registry.artifact_stem("dkrc", "kept", "quick", 0)
+        faithful.with_suffix(".json"), faithful.with_suffix(".safetensors")]
+    assert registry.controller_artifacts("dkrc-faithful-mpc", "quick", 1)[0] == faithful.with_suffix(".json")
+    assert registry.controller_artifacts("sb3-ddpg", "quick", 0)[0].name.startswith("sb3-ddpg-seed0-")
+    assert trained.model_stem("dkrc-faithful", "quick", 0) != trained.model_stem("dkrc-faithful", "quick", 1)
+    # a setting equal to the default is the default model; another is another model
+    assert trained.model_stem("dkrc-faithful", "quick", 0, {"lift_dim": 8}) == trained.model_stem("dkrc-faithful", "quick", 0)
+    assert trained.model_stem("dkrc-faithful", "quick", 0, {"lift_dim": 4}) != trained.model_stem("dkrc-faithful", "quick", 0)
+    with pytest.raises(ValueError, match="unknown model 'ppo'"):
+        trained.model_stem("ppo", "quick", 0)
+    with pytest.raises(ValueError, match="model ddpg takes no setting 'lift_dim'"):
+        trained.model_stem("ddpg", "quick", 0, {"lift_dim": 4})
 
 
 def test_configs_follow_the_profile():
-    faithful, kept = registry.dkrc_config("faithful", "quick"), registry.dkrc_config("state-kept", "quick")
+    faithful, kept = recipes.dkrc_config("faithful", "quick"), recipes.dkrc_config("state-kept", "quick")
     assert faithful == dkrc.DKRCConfig(n_transitions=400, epochs=3)
     assert kept == faithful.replace(keep_state=True, pred_steps=10, pred_weight=1.0)
-    assert registry.dkrc_config("faithful", "paper") == dkrc.DKRCConfig()  # the paper's scale is the default
-    d = registry.ddpg_config("quick")
+    assert recipes.dkrc_config("faithful", "paper") == dkrc.DKRCConfig()  # the paper's scale is the default
+    d = recipes.ddpg_config("quick")
     assert d.total_steps == 600 and d.learning_starts == 300 and d.eval_every == 60
-    assert registry.ddpg_config("paper").learning_starts == 1_000
-    s = registry.sb3_config("paper")
+    assert recipes.ddpg_config("paper").learning_starts == 1_000
+    s = recipes.sb3_config("paper")
     assert s.total_steps == 20_000 and s.learning_starts == 10_000
 
 
 def test_el_lqr_is_the_lqr_of_the_theta_zoh():
     c = registry.load("el-lqr", "quick")
-    K, _, _ = registry.dlqr(*theta_zoh(), STATE_Q, TORQUE_R)
+    K, _, _ = dlqr(*theta_zoh(), STATE_Q, TORQUE_R)
     assert isinstance(c, policies.AngleLQR) and c.name == "el-lqr"
     np.testing.assert_allclose(c.K, K)
     assert c.act(envs.state_to_obs(0.01, -0.02))[0] == pytest.approx(-(K[0, 0] * 0.01 - K[0, 1] * 0.02), rel=1e-5)
@@ -96,8 +107,8 @@ def test_the_optimum_swings_up_from_the_bottom():
 
 
 def test_lifted_controllers_use_their_variants_model(tiny_profile, data_dir, monkeypatch):
-    kept = registry.load_dkrc_model("state-kept", "tiny", 0)
-    assert (data_dir / "artifacts" / "tiny" / CODE / "dkrc-state-kept-seed0.safetensors").exists()
+    kept = trained.load_model("dkrc-state-kept", "tiny", 0)
+    assert trained.model_files("dkrc-state-kept", "tiny", 0)[1].exists()
     monkeypatch.setattr(dkrc, "train_dkrc", lambda *a, **k: pytest.fail("retrained an existing artifact"))
     for name, cls in (("dkrc-state-kept-mpc", policies.LiftedMPC), ("dkrc-state-kept-lqr", policies.LiftedLQR)):
         c = registry.load(name, "tiny", 0)
@@ -112,35 +123,40 @@ def test_lifted_controllers_use_their_variants_model(tiny_profile, data_dir, mon
 def test_faithful_controllers_train_their_own_model(tiny_profile, data_dir):
     c = registry.load("dkrc-faithful-mpc", "tiny", 1)
     assert not c.model.cfg.keep_state and c.model.seed == 1
-    assert (data_dir / "artifacts" / "tiny" / CODE / "dkrc-faithful-seed1.json").exists()
-    assert not (data_dir / "artifacts" / "tiny" / CODE / "dkrc-state-kept-seed1.json").exists()
+    assert trained.model_files("dkrc-faithful", "tiny", 1)[0].exists()
+    assert not trained.model_files("dkrc-state-kept", "tiny", 1)[0].exists()
 
 
 def test_dkrc_local_is_built_on_the_profiles_data(tiny_profile):
     c = registry.load("dkrc-local-mpc", "tiny", 0)
     assert isinstance(c, policies.LocalMPC) and c.cost == "angle" and c.train_samples == 200
-    data = registry.local_dkrc_data("tiny", 0)
-    from dkrc_lib.control.local import LocalModel
-
+    data = local.local_dkrc_data("tiny", 0)
     assert c.local.n_samples == data.n == 200 and c.local.k == 128
-    np.testing.assert_array_equal(c.local.M_global, LocalModel(data, k=128).M_global)
+    np.testing.assert_array_equal(c.local.M_global, local.LocalModel(data, k=128).M_global)
 
 
 def test_a_corrupt_artifact_is_refused_with_the_hint_to_retrain(tiny_profile, data_dir):
-    registry.load_dkrc_model("faithful", "tiny", 0)
-    stem = data_dir / "artifacts" / "tiny" / CODE / "dkrc-faithful-seed0"
+    trained.load_model("dkrc-faithful", "tiny", 0)
+    stem = trained.model_stem("dkrc-faithful", "tiny", 0)
     stem.with_suffix(".safetensors").write_bytes(b"\x00" * 16)
-    with pytest.raises(artifacts.ArtifactError, match=r"(?s)corrupt.*delete .*dkrc-faithful-seed0\.\* to retrain"):
-        registry.load_dkrc_model("faithful", "tiny", 0)
+    with pytest.raises(artifacts.ArtifactError, match=r"(?s)corrupt.*delete .*dkrc-faithful-seed0-\w+\.\* to retrain"):
+        trained.load_model("dkrc-faithful", "tiny", 0)
 
 
-def test_an_artifact_of_another_config_is_refused(tiny_profile, data_dir, monkeypatch):
-    registry.load_dkrc_model("faithful", "tiny", 0)
-    from dkrc_lib.book import profiles
+def test_an_artifact_of_another_config_is_refused(tiny_profile, data_dir):
+    model = trained.load_model("dkrc-faithful", "tiny", 0)
+    other = trained.model_stem("dkrc-faithful", "tiny", 1)
+    model.save(other)  # seed 0's model where seed 1's belongs
+    with pytest.raises(artifacts.ArtifactError, match=r"(?s)seed is 0.*expected 1.*to retrain"):
+        trained.load_model("dkrc-faithful", "tiny", 1)
+
+
+def test_another_budget_is_another_model(tiny_profile, data_dir, monkeypatch):
+    first = trained.model_stem("dkrc-faithful", "tiny", 0)
+    from dkrc_lib import profiles
 
     monkeypatch.setitem(profiles.PROFILES, "tiny", tiny_profile.replace(dkrc_epochs=2))  # same name, other budget
-    with pytest.raises(artifacts.ArtifactError, match=r"(?s)config is .*expected .*to retrain"):
-        registry.load_dkrc_model("faithful", "tiny", 0)
+    assert trained.model_stem("dkrc-faithful", "tiny", 0) != first
 
 
 def test_available_leaves_out_what_cannot_be_built_with_the_reason(monkeypatch):
@@ -169,72 +185,52 @@ def _artifact_contents(folder):
     return out
 
 
-def test_train_missing_in_parallel_equals_serial(tiny_profile, tmp_path, monkeypatch):
+def test_training_in_parallel_equals_serial(tiny_profile, tmp_path, monkeypatch):
     results = {}
     for mode, workers in (("serial", 1), ("parallel", 2)):
         folder = tmp_path / mode
         monkeypatch.setenv("DKRC_DATA_DIR", str(folder))
-        registry.train_missing("dkrc", "faithful", "tiny", [0, 1], workers=workers)
+        trained.train_models([("dkrc-faithful", 0), ("dkrc-faithful", 1)], "tiny", workers=workers)
         results[mode] = _artifact_contents(folder)
-    assert sorted(results["serial"]) == ["dkrc-faithful-seed0.json", "dkrc-faithful-seed0.safetensors",
-                                         "dkrc-faithful-seed1.json", "dkrc-faithful-seed1.safetensors"]
+    names = sorted(results["serial"])
+    assert [n.split("-seed")[1][0] for n in names] == ["0", "0", "1", "1"]
     assert results["parallel"] == results["serial"]  # byte-identical tensors, identical metadata
-    assert results["serial"]["dkrc-faithful-seed0.safetensors"] != results["serial"]["dkrc-faithful-seed1.safetensors"]
+    seed0, seed1 = [n for n in names if n.endswith(".safetensors")]
+    assert results["serial"][seed0] != results["serial"][seed1]
 
 
-def test_train_missing_trains_only_what_is_missing(tiny_profile, data_dir, monkeypatch):
-    registry.train_missing("dkrc", "faithful", "tiny", [0], workers=1)
-    trained = []
-    monkeypatch.setattr(registry, "_train_one", lambda args: trained.append(args))
-    registry.train_missing("dkrc", "faithful", "tiny", [0, 1], workers=1)
-    assert trained == [("dkrc", "faithful", "tiny", 1)]
+def test_training_trains_only_what_is_missing(tiny_profile, data_dir, monkeypatch):
+    trained.train_models([("dkrc-faithful", 0)], "tiny", workers=1)
+    done = []
+    monkeypatch.setattr(trained, "_train_one", lambda args: done.append(args))
+    trained.train_models([("dkrc-faithful", 0), ("dkrc-faithful", 1)], "tiny", workers=1)
+    assert done == [("dkrc-faithful", "tiny", 1)]
     with pytest.raises(ValueError, match="workers must be an integer >= 1"):
-        registry.train_missing("dkrc", "faithful", "tiny", [0], workers=0)
+        trained.train_models([("dkrc-faithful", 0)], "tiny", workers=0)
     with pytest.raises(ValueError, match="seed must be an integer >= 0"):
-        registry.train_missing("dkrc", "faithful", "tiny", [-1])
-
-
-def test_artifacts_are_keyed_by_the_training_code(data_dir, monkeypatch, tmp_path):
-    from dkrc_lib.book import inputs
-
-    before = registry.artifact_stem("ddpg", "paper", "quick", 0)
-    assert before.parent.name == CODE and len(CODE) == len("code-") + 12
-    # a copy of the library whose training code differs by one comment hashes differently
-    lib = tmp_path / "dkrc_lib"
-    for part in inputs.TRAINING_CODE:
-        src = inputs._LIBRARY / part
-        dst = lib / part
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        if src.is_dir():
-            import shutil
-
-            shutil.copytree(src, dst)
-        else:
-            dst.write_bytes(src.read_bytes())
-    monkeypatch.setattr(inputs, "_LIBRARY", lib)
-    inputs.training_code_hash.cache_clear()
-    try:
-        assert inputs.training_code_hash() == CODE[len("code-"):]
-        (lib / "learn" / "ddpg.py").write_text((lib / "learn" / "ddpg.py").read_text() + "# changed\n")
-        inputs.training_code_hash.cache_clear()
-        assert inputs.training_code_hash() != CODE[len("code-"):]
-    finally:
-        inputs.training_code_hash.cache_clear()
+        trained.train_models([("dkrc-faithful", -1)], "tiny")
+    with pytest.raises(ValueError, match="unknown model 'dkrc-magic'"):
+        trained.train_models([("dkrc-magic", 0)], "tiny")
 
 
 def test_the_controllers_whose_verdicts_depend_on_seeds_get_more_of_them():
-    from dkrc_lib.book.profiles import MORE_SEEDS, get_profile
+    from dkrc_lib.profiles import get_profile
 
     paper = get_profile("paper")
-    assert MORE_SEEDS == ("dkrc-mpc", "ddpg", "dkrc-faithful-mpc")
-    assert paper.seeds_for("dkrc-mpc") == list(range(10)) and paper.seeds_for("ddpg") == list(range(10))
-    assert paper.seeds_for("dkrc-local-mpc") == list(range(5))
+    verdict = {n for n, s in registry.CONTROLLERS.items() if s.seeds == "verdict"}
+    assert verdict == {"dkrc-mpc", "ddpg", "dkrc-faithful-mpc"}
+    assert registry.seeds_for("dkrc-mpc", paper) == list(range(10)) == registry.seeds_for("ddpg", paper)
+    assert registry.seeds_for("dkrc-local-mpc", paper) == list(range(5))
     assert paper.verdict_seed_list() == list(range(10))
     assert get_profile("paper-alt-seeds").verdict_seed_list() == list(range(10, 20))
-    assert paper.seeds_for("sb3-ddpg") == list(range(3))
-    assert set(MORE_SEEDS) <= set(registry.CONTROLLERS)
+    assert registry.seeds_for("sb3-ddpg", paper) == list(range(3))
+    assert registry.seeds_for("lander-sb3", paper) == list(range(5))
+    assert registry.seeds_for("lander-dkrc-mpc", paper) == list(range(10))
+    assert registry.seeds_for("optimal", paper) == [0]
     with pytest.raises(ValueError, match="verdict_seeds"):
         paper.replace(verdict_seeds=0)
+    with pytest.raises(ValueError, match="unknown seed group 'many'"):
+        paper.seeds("many")
 
 
 def test_an_evaluation_plays_each_controllers_own_seeds(tiny_profile):

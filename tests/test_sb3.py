@@ -5,6 +5,7 @@ import pytest
 
 from dkrc_lib import artifacts
 from dkrc_lib.learn import ddpg, sb3
+from dkrc_lib.learn.actor import ActorPolicy
 
 TINY = sb3.SB3Config(total_steps=64, learning_starts=32, batch_size=16, buffer_size=1000, eval_every=64,
                      eval_games=1, net_arch=(8, 8))
@@ -16,7 +17,7 @@ def test_sb3_actor_copy_acts_like_sb3():
 
     model = DDPG("MlpPolicy", gym.make("Pendulum-v1"), policy_kwargs={"net_arch": [400, 300]}, seed=0, device="cpu")
     actor = sb3.actor_from_sb3(model)
-    policy = ddpg.DDPGPolicy(actor, ddpg.DDPGConfig(), {}, 0.0, 0)
+    policy = ActorPolicy(actor, ddpg.DDPGConfig(), {}, 0.0, 0)
     for obs in np.random.default_rng(0).uniform(-1, 1, size=(5, 3)).astype(np.float32):
         expected, _ = model.predict(obs, deterministic=True)
         np.testing.assert_allclose(policy.act(obs), expected, atol=1e-5)
@@ -32,7 +33,7 @@ def test_tiny_sb3_training_round_trips(tiny_sb3_policy, tmp_path):
     assert policy.cfg is TINY and policy.train_samples == 64
     assert policy.history["eval_steps"] == [64] and len(policy.history["eval_returns"]) == 1
     stem = policy.save(tmp_path / "sb3")
-    back = ddpg.DDPGPolicy.load(stem, cfg=TINY, seed=0)
+    back = ActorPolicy.load(stem, cfg=TINY, seed=0)
     assert back.cfg == TINY and isinstance(back.cfg, sb3.SB3Config)
     obs = np.array([0.0, 1.0, 0.5], dtype=np.float32)
     np.testing.assert_array_equal(back.act(obs), policy.act(obs))
@@ -43,13 +44,13 @@ def test_tiny_sb3_training_round_trips(tiny_sb3_policy, tmp_path):
 def test_an_sb3_artifact_is_refused_under_another_config(tiny_sb3_policy, tmp_path, change):
     stem = tiny_sb3_policy.save(tmp_path / "sb3")
     with pytest.raises(artifacts.ArtifactError, match="config is"):
-        ddpg.DDPGPolicy.load(stem, cfg=TINY.replace(**change))
+        ActorPolicy.load(stem, cfg=TINY.replace(**change))
 
 
 def test_an_sb3_artifact_is_refused_as_a_paper_ddpg(tiny_sb3_policy, tmp_path):
     stem = tiny_sb3_policy.save(tmp_path / "sb3")
     with pytest.raises(artifacts.ArtifactError, match="config_class is 'SB3Config', expected 'DDPGConfig'"):
-        ddpg.DDPGPolicy.load(stem, cfg=ddpg.DDPGConfig())
+        ActorPolicy.load(stem, cfg=ddpg.DDPGConfig())
 
 
 def test_action_noise_std_is_the_configs_not_doubled(monkeypatch):

@@ -15,12 +15,10 @@ from pathlib import Path
 
 import pytest
 
-from dkrc_lib import sweep
+from dkrc_lib import sweep, trained
 
 RAY = Path(sys.executable).with_name("ray")
-from dkrc_lib.book.inputs import training_code_hash
 
-CODE = f"code-{training_code_hash()}"
 
 
 def _cli(*args, env=None):
@@ -105,12 +103,13 @@ def test_ray_sweep_equals_serial_sweep(ray_head, tmp_path):
         assert a["mean_return"] == b["mean_return"] and a["success_rate"] == b["success_rate"]
         assert a["train_samples"] == b["train_samples"]
     # the tasks sent their artifacts back: the driver wrote the same model files as the serial run
-    made = sorted(p.name for p in (tmp_path / "ray" / "artifacts" / "quick" / CODE).glob("*.safetensors"))
-    assert made == ["dkrc-faithful-lift_dim4-seed0.safetensors", "dkrc-faithful-lift_dim4-seed1.safetensors",
-                    "dkrc-faithful-lift_dim6-seed0.safetensors", "dkrc-faithful-lift_dim6-seed1.safetensors"]
+    made = sorted(p.name for p in (tmp_path / "ray" / "artifacts" / "quick").glob("*.safetensors"))
+    expected = sorted(trained.model_stem("dkrc-faithful", "quick", s, {"lift_dim": n}).name + ".safetensors"
+                      for n in (4, 6) for s in (0, 1))
+    assert made == expected and len(set(made)) == 4
     for name in made:
-        assert (tmp_path / "ray" / "artifacts" / "quick" / CODE / name).read_bytes() == \
-            (tmp_path / "serial" / "artifacts" / "quick" / CODE / name).read_bytes()
+        assert (tmp_path / "ray" / "artifacts" / "quick" / name).read_bytes() == \
+            (tmp_path / "serial" / "artifacts" / "quick" / name).read_bytes()
     assert list((tmp_path / "ray" / "results" / "quick" / "sweeps").glob("dkrc-faithful-mpc-*.json"))
 
     # a second sweep on the cluster loads the driver's artifacts instead of retraining

@@ -19,6 +19,9 @@ from typing import Mapping
 
 import numpy as np
 
+from ..envs import angle_normalize
+from ..evaluate.metrics import SUCCESS_ANGLE
+
 __all__ = ["animate_games", "animate_frames", "MAX_BYTES"]
 
 MAX_BYTES = 3_000_000
@@ -65,7 +68,7 @@ def animate_games(
     panel_inches: float = 1.9,
     dpi: int = 60,
     alt: str | None = None,
-    upright: float = 0.1,
+    upright: float = SUCCESS_ANGLE,
 ) -> str:
     """One pendulum per game, side by side, with a clock; returns the HTML of the player.
 
@@ -130,7 +133,7 @@ def animate_games(
 
         def draw(i):
             th = theta[:, i]
-            near = np.abs(np.mod(th + np.pi, 2 * np.pi) - np.pi) <= upright
+            near = np.abs(angle_normalize(th)) <= upright
             for rod, t, ok in zip(rods, th, near):
                 rod.set_data([0, -np.sin(t)], [0, np.cos(t)])
                 rod.set_color("C2" if ok else "C0")

@@ -15,10 +15,10 @@ from pathlib import Path
 import pandas as pd
 
 from ..artifacts import read_json, write_json
-from . import paper
-from .inputs import record_read
-from .paths import results_dir
-from .profiles import get_profile
+from .. import paper
+from ..reads import record_read
+from ..paths import results_dir
+from ..profiles import get_profile
 
 __all__ = ["VERDICTS", "Ledger", "load_rows", "report_frame", "compare_builds"]
 

@@ -26,7 +26,7 @@ import math
 import re
 from dataclasses import dataclass
 
-from .profiles import get_profile
+from ..profiles import get_profile
 
 __all__ = ["Parameter", "parse_kind", "read_parameters", "check_parameters"]
 

@@ -30,10 +30,11 @@ import time
 from pathlib import Path
 
 from ..artifacts import ArtifactError, read_json, write_json
-from .inputs import READS_ENV, fingerprint, reads_of
+from ..reads import READS_ENV, modules_of, reads_of
+from .inputs import fingerprint
 from .parameters import Parameter, check_parameters, read_parameters
-from .paths import REPO_ROOT, results_dir
-from .profiles import get_profile
+from ..paths import REPO_ROOT, results_dir
+from ..profiles import get_profile
 
 __all__ = [
     "NOTEBOOK_DIR",
@@ -170,8 +171,24 @@ def prepare_book_dir(dest: str | os.PathLike) -> Path:
     return dest
 
 
-def _hide_injected_parameters(path: Path) -> None:
+_RECORD_MODULES_TAG = "record-modules"
+"""Tag of the cell the pipeline appends to a chapter to note the modules its kernel imported
+(:func:`dkrc_lib.reads.record_modules`); it is removed from the published notebook."""
+
+
+def _with_module_record(notebook):
+    import nbformat
+
+    cell = nbformat.v4.new_code_cell("from dkrc_lib import reads\nreads.record_modules()")
+    cell.metadata["tags"] = [_RECORD_MODULES_TAG]
+    notebook.cells.append(cell)
+    return notebook
+
+
+def _publishable(path: Path) -> None:
+    """Hide the injected parameters cell and drop the module-recording cell."""
     nb = json.loads(path.read_text())
+    nb["cells"] = [c for c in nb["cells"] if _RECORD_MODULES_TAG not in c.get("metadata", {}).get("tags", [])]
     for cell in nb["cells"]:
         tags = cell.get("metadata", {}).get("tags", [])
         if "injected-parameters" in tags and "remove-cell" not in tags:
@@ -222,7 +239,7 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
     with tempfile.TemporaryDirectory() as tmp, _Heartbeat():
         source, executed = Path(tmp) / f"{stem}.ipynb", Path(tmp) / f"{stem}.executed.ipynb"
         reads_log = Path(tmp) / "reads.txt"
-        jupytext.write(notebook, source)
+        jupytext.write(_with_module_record(notebook), source)
         previous_log = os.environ.get(READS_ENV)
         os.environ[READS_ENV] = str(reads_log)  # the kernel inherits it and lists the files it reads
         try:
@@ -253,12 +270,13 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
                 os.environ.pop(READS_ENV, None)
             else:
                 os.environ[READS_ENV] = previous_log
-        _hide_injected_parameters(executed)
+        _publishable(executed)
         output.parent.mkdir(parents=True, exist_ok=True)
         shutil.move(executed, output)
-        reads = reads_of(reads_log)
+        reads, modules = reads_of(reads_log), modules_of(reads_log)
     failed.unlink(missing_ok=True)
-    write_json(stamp, {"chapter": stem, "inputs": fingerprint(NOTEBOOK_DIR / f"{stem}.md", parameters, reads),
+    write_json(stamp, {"chapter": stem,
+                       "inputs": fingerprint(NOTEBOOK_DIR / f"{stem}.md", parameters, reads, modules),
                        "run": run_record(parameters, time.perf_counter() - start)})
     return output
 
@@ -328,8 +346,8 @@ def is_up_to_date(stem: str, parameters: dict, book_dir: str | os.PathLike = BOO
     """Whether the chapter's published page was made from the inputs it would have now.
 
     True when the page and its stamp exist and the fingerprint of the chapter's
-    source, the library, ``parameters``, the paper's values and the files the last run
-    read (hashed again now) equals the stamp's.
+    source, ``parameters``, the paper's values, the code of the modules the last run imported
+    and the files it read (all hashed again now) equals the stamp's.
     """
     book_dir = Path(book_dir)
     if not (book_dir / "chapters" / f"{stem}.ipynb").exists():
@@ -337,10 +355,10 @@ def is_up_to_date(stem: str, parameters: dict, book_dir: str | os.PathLike = BOO
     try:
         stamp = read_json(_stamp_path(stem, book_dir))
         recorded = stamp["inputs"]
-        reads = list(recorded["reads"])
+        reads, modules = list(recorded["reads"]), list(recorded["modules"])
     except (ArtifactError, KeyError, TypeError):
         return False
-    return fingerprint(NOTEBOOK_DIR / f"{stem}.md", parameters, reads) == recorded
+    return fingerprint(NOTEBOOK_DIR / f"{stem}.md", parameters, reads, modules) == recorded
 
 
 def _timing_path(profile: str, stem: str) -> Path:
@@ -350,7 +368,7 @@ def _timing_path(profile: str, stem: str) -> Path:
 def read_timings(profile: str, stems: list[str]) -> dict[str, float | None]:
     """The wall time (seconds) of the last execution of each chapter of ``stems`` in this profile,
     as recorded by :func:`run_chapters` (None for a chapter never run). The report shows them."""
-    from .inputs import record_read
+    from ..reads import record_read
 
     out = {}
     for stem in stems:

@@ -1,2 +1,1 @@
-"""How to act: MPC (``mpc``), LQR (``lqr``), local models (``local``), the DP optimum (``optimal``),
-and every controller as a policy (``policies``)."""
+"""How to act: MPC, LQR, local models, the optimum, the policies (see the README's table "The library" for what each module holds)."""

@@ -24,7 +24,7 @@ from ..envs import actions_from_inputs, check_lander_obs, flight_obs, make_lande
 from ..evaluate.metrics import mean_ci
 from ..evaluate.rollouts import EVAL_SEED, random_starts
 from .mpc import MPC
-from .policies import Policy
+from .policy import Policy
 
 __all__ = [
     "LANDER_HORIZON",
@@ -132,9 +132,8 @@ class LanderBilinearMPC(Policy):
     def nominal_inputs(self) -> np.ndarray:
         """The inputs (H, 2) the next QP linearises along: the previous plan shifted, or zeros (half
         main power, no side engine) at a game's start."""
-        if self.mpc.plan_u is None:
-            return np.zeros((self.horizon, 2))
-        return np.vstack([self.mpc.plan_u[1:], self.mpc.plan_u[-1:]])
+        shifted = self.mpc.shifted_plan()
+        return np.zeros((self.horizon, 2)) if shifted is None else shifted
 
     def act(self, obs):
         obs = check_lander_obs(obs)
@@ -233,3 +232,8 @@ def plan_gaps(game) -> np.ndarray:
         n = min(p.shape[0], xy.shape[0] - t)
         out[t, :n] = np.linalg.norm(p[:n, :2] - xy[t:t + n], axis=1)
     return out
+
+
+def heuristic_lander(profile=None, seed: int = 0) -> "HeuristicLander":
+    """``lander-heuristic``: Gymnasium's own heuristic (no profile, no seed)."""
+    return HeuristicLander()

@@ -31,14 +31,15 @@ from scipy.spatial import cKDTree
 
 from ..config import check_int, check_positive
 from ..envs import GOAL_OBS
-from ..envs import MAX_SPEED, obs_to_state, pendulum_step, state_to_obs, unit_circle
+from ..envs import OBS_SCALE, obs_to_state, pendulum_step, state_to_obs, unit_circle
 from ..learn.transitions import Transitions
 
-__all__ = ["LocalModel", "TrueLocalModel"]
+__all__ = ["LocalModel", "TrueLocalModel", "local_dkrc_data", "dkrc_local_mpc", "dkrc_local_controller"]
 
 
 def _features(x: np.ndarray) -> np.ndarray:
-    return np.stack([x[..., 0], x[..., 1], x[..., 2] / MAX_SPEED], axis=-1)
+    x = np.asarray(x)
+    return (x * OBS_SCALE).astype(x.dtype, copy=False)  # exact: the scale is a power of 2
 
 
 class LocalModel:
@@ -134,3 +135,38 @@ class TrueLocalModel:
         for u in np.asarray(us, dtype=float).reshape(-1):
             xs.append(self._f(xs[-1][None], np.array([u]))[0])
         return np.array(xs)
+
+
+def local_dkrc_data(profile, seed: int, transitions: int | None = None) -> Transitions:
+    """The transitions of the DKRC models of this profile and seed (all of them, K = n_transitions),
+    which DKRC-local fits its local models to."""
+    from ..learn.transitions import collect_transitions
+    from ..recipes import dkrc_config
+
+    cfg = dkrc_config("state-kept", profile, transitions=transitions)
+    return collect_transitions(cfg.n_transitions, cfg.episode_steps, seed, cfg.starts)
+
+
+def dkrc_local_mpc(data: Transitions, horizon: int | None = None, **local_options):
+    """DKRC-local on these transitions: local models (:class:`LocalModel`) refitted along the plan,
+    the environment's angle cost. ``local_options`` go to :class:`LocalModel` (``k`` is capped
+    at the number of transitions)."""
+    import time
+
+    from .policies import LocalMPC
+
+    start = time.perf_counter()
+    local_options.setdefault("k", min(128, data.n))
+    local = LocalModel(data, **local_options)
+    kwargs = {} if horizon is None else {"horizon": horizon}
+    return LocalMPC(local, cost="angle", train_samples=data.n, train_seconds=time.perf_counter() - start, **kwargs)
+
+
+def dkrc_local_controller(profile, seed: int, transitions: int | None = None, horizon: int | None = None):
+    """``dkrc-local-mpc``: DKRC-local on its profile's transitions (``train_seconds`` includes collecting them)."""
+    import time
+
+    start = time.perf_counter()
+    controller = dkrc_local_mpc(local_dkrc_data(profile, seed, transitions), horizon)
+    controller.train_seconds = time.perf_counter() - start
+    return controller

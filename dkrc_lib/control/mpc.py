@@ -267,10 +267,16 @@ class MPC:
         self.total_seconds.append(time.perf_counter() - start)
         return u
 
-    def _warm(self) -> np.ndarray:
+    def shifted_plan(self) -> np.ndarray | None:
+        """The previous plan's inputs (H, m) moved one step on, the last one repeated (None before
+        the first plan): the warm start of the next QP, and the inputs an LTV MPC linearises along."""
         if self.plan_u is None:
-            return np.zeros(self.horizon * self.m)
-        return np.vstack([self.plan_u[1:], self.plan_u[-1:]]).reshape(-1)
+            return None
+        return np.vstack([self.plan_u[1:], self.plan_u[-1:]])
+
+    def _warm(self) -> np.ndarray:
+        shifted = self.shifted_plan()
+        return np.zeros(self.horizon * self.m) if shifted is None else shifted.reshape(-1)
 
     def _solve_qp(self, G, f, lti: bool):
         """The minimiser of ``U^T G U + f^T U`` within the bounds (None when the solver fails), and the

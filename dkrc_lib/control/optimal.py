@@ -8,7 +8,7 @@ With the environment's exact update ``f`` and cost ``c`` (``envs.pendulum_step``
 
 is solved backwards on a grid of (theta, thetadot) in [-pi, pi) x [-8, 8], with V
 between grid points by bilinear interpolation (periodic in theta) and u on a grid
-of torques. The controller (:class:`dkrc_lib.control.policies.DPController`) then acts by
+of torques. The controller (:class:`DPController`) then acts by
 one-step look-ahead on the exact model: ``u_t = argmin_u c(x_t, u) + V_{t+1}(f(x_t, u))``,
 with x_t the true state recovered from the observation. Refining the grids shows
 the returns converge.
@@ -17,15 +17,17 @@ the returns converge.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from .. import artifacts
 from ..config import check_int
-from ..envs import MAX_SPEED, MAX_TORQUE, pendulum_cost, pendulum_step
+from ..envs import MAX_SPEED, MAX_TORQUE, obs_to_state, pendulum_cost, pendulum_step
+from .policy import Policy, check_obs
 
-__all__ = ["ValueGrid", "solve_dp"]
+__all__ = ["ValueGrid", "solve_dp", "DPController", "value_grid", "optimal_controller"]
 
 
 @dataclass
@@ -102,3 +104,53 @@ def solve_dp(n_theta: int, n_thetadot: int, n_actions: int = 41, steps: int = 20
         q = cost + grid.interp(t + 1, nth, nw)
         grid.V[t] = q.min(axis=-1)
     return grid
+
+
+class DPController(Policy):
+    """Acts optimally for a :class:`~dkrc_lib.control.optimal.ValueGrid` by one-step look-ahead
+    on the exact model, choosing among ``n_actions`` torques."""
+
+    def __init__(self, grid, n_actions: int = 161):
+        self.grid = grid
+        self.actions = np.linspace(-MAX_TORQUE, MAX_TORQUE, check_int("n_actions", n_actions, minimum=2))
+        self.t = 0
+
+    def reset(self):
+        self.t = 0
+
+    def act(self, obs) -> np.ndarray:
+        th, thd = obs_to_state(check_obs(obs))
+        t_next = min(self.t + 1, self.grid.steps)
+        nth, nw = pendulum_step(th, thd, self.actions)
+        q = pendulum_cost(th, thd, self.actions) + self.grid.interp(t_next, nth, nw)
+        self.t += 1
+        return np.array([self.actions[int(np.argmin(q))]], dtype=np.float32)
+
+
+@lru_cache(maxsize=4)
+def value_grid(profile: str, shape: tuple[int, int], n_actions: int, steps: int) -> ValueGrid:
+    """The optimum's value functions for a profile's grid, solved once and kept in
+    ``data/results/<profile>/optimal/`` (a minute at the paper's grid, which every chapter that plays
+    the optimum would otherwise spend again). They are keyed by the code that solves them (this
+    module and what it imports, :mod:`dkrc_lib.codekeys`): solved again when that code changes."""
+    from ..codekeys import library
+    from ..paths import results_dir
+
+    stem = results_dir(profile) / "optimal" / f"value-grid-{shape[0]}x{shape[1]}-a{n_actions}-s{steps}"
+    key = {"code": library().key([__name__])}
+    try:
+        return ValueGrid.load(stem, expect=key)
+    except artifacts.ArtifactError:  # none yet, of other code, or corrupt: solve it again
+        grid = solve_dp(*shape, n_actions=n_actions, steps=steps)
+        grid.save(stem, key)
+        return grid
+
+
+def optimal_controller(profile, seed: int = 0) -> DPController:
+    """``optimal``: the true-model optimum for a profile's grid (:class:`~dkrc_lib.profiles.Profile`
+    ``dp_grid``, ``dp_actions``, ``dp_policy_actions``)."""
+    from ..profiles import get_profile
+
+    prof = get_profile(profile)
+    grid = value_grid(prof.name, tuple(prof.dp_grid), prof.dp_actions, prof.episode_steps)
+    return DPController(grid, n_actions=prof.dp_policy_actions)

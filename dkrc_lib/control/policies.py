@@ -14,7 +14,6 @@ BilinearMPC   MPC on a bilinear lifted model, linearised along the previous plan
 LocalMPC      MPC on local affine models refitted along the previous plan (LTV MPC)
 StateMPC      MPC on a fixed linear model of x - x* in observation coordinates
 AngleLQR      u = -K [theta, thetadot] with a gain from a model in (theta, thetadot)
-DPController  one-step look-ahead on the exact model with dynamic programming's values
 ============  ==========================================================================
 """
 
@@ -27,43 +26,24 @@ from ..envs import GOAL_OBS, MAX_TORQUE, obs_to_state, pendulum_cost, pendulum_s
 from ..models.costs import OBS_Q, TORQUE_R, angle_stage_cost
 from .lqr import dlqr
 from .mpc import MPC
+from .policy import Policy, check_obs as _obs
 
 __all__ = [
     "MPC_HORIZON",
     "Policy",
+    "paper_el_mpc",
+    "el_lqr",
     "LiftedMPC",
     "LiftedLQR",
     "BilinearMPC",
     "LocalMPC",
     "StateMPC",
     "AngleLQR",
-    "DPController",
 ]
 
 MPC_HORIZON = 30
 """Planning steps of every MPC here (1.5 s)."""
 _R = float(TORQUE_R[0, 0])
-
-
-def _obs(obs) -> np.ndarray:
-    obs = np.asarray(obs, dtype=float)
-    if obs.shape != (3,):
-        raise ValueError(f"expected a pendulum observation of shape (3,), got {obs.shape}")
-    return obs
-
-
-class Policy:
-    """Base of the policies: a name, what it cost to make, and a ``reset`` that does nothing."""
-
-    name = "policy"
-    train_samples = 0
-    train_seconds = 0.0
-
-    def reset(self) -> None:
-        """Start of a game."""
-
-    def act(self, obs) -> np.ndarray:  # pragma: no cover - every policy overrides it
-        raise NotImplementedError
 
 
 class LiftedMPC(Policy):
@@ -144,9 +124,8 @@ class BilinearMPC(Policy):
 
     def nominal_inputs(self) -> np.ndarray:
         """The inputs (H, 1) the next QP linearises along: the previous plan shifted, or zeros."""
-        if self.mpc.plan_u is None:
-            return np.zeros((self.horizon, 1))
-        return np.vstack([self.mpc.plan_u[1:], self.mpc.plan_u[-1:]])
+        shifted = self.mpc.shifted_plan()
+        return np.zeros((self.horizon, 1)) if shifted is None else shifted
 
     def act(self, obs):
         z0 = self._z0 = self.model.lift_obs(_obs(obs))
@@ -243,22 +222,17 @@ class AngleLQR(Policy):
         return np.clip(u, -MAX_TORQUE, MAX_TORQUE).astype(np.float32)
 
 
-class DPController(Policy):
-    """Acts optimally for a :class:`~dkrc_lib.control.optimal.ValueGrid` by one-step look-ahead
-    on the exact model, choosing among ``n_actions`` torques."""
+def paper_el_mpc(profile=None, seed: int = 0, horizon: int | None = None) -> StateMPC:
+    """el-mpc: MPC on the Euler-Lagrange ZOH model as the paper prints it (eq. zoh_mat)."""
+    from .. import paper
 
-    def __init__(self, grid, n_actions: int = 161):
-        self.grid = grid
-        self.actions = np.linspace(-MAX_TORQUE, MAX_TORQUE, check_int("n_actions", n_actions, minimum=2))
-        self.t = 0
+    return StateMPC(paper.matrix("A_d"), paper.matrix("B_d"), **({} if horizon is None else {"horizon": horizon}))
 
-    def reset(self):
-        self.t = 0
 
-    def act(self, obs) -> np.ndarray:
-        th, thd = obs_to_state(_obs(obs))
-        t_next = min(self.t + 1, self.grid.steps)
-        nth, nw = pendulum_step(th, thd, self.actions)
-        q = pendulum_cost(th, thd, self.actions) + self.grid.interp(t_next, nth, nw)
-        self.t += 1
-        return np.array([self.actions[int(np.argmin(q))]], dtype=np.float32)
+def el_lqr(profile=None, seed: int = 0) -> AngleLQR:
+    """el-lqr: LQR on the ZOH of the Euler-Lagrange linearisation in (th, thdot)."""
+    from ..models import theta_zoh
+    from ..models.costs import STATE_Q, TORQUE_R
+
+    K, _, _ = dlqr(*theta_zoh(), STATE_Q, TORQUE_R)
+    return AngleLQR(K)

@@ -22,6 +22,7 @@ from .noise import make_env
 
 __all__ = [
     "PENDULUM",
+    "OBS_SCALE",
     "MAX_TORQUE",
     "MAX_SPEED",
     "DT",
@@ -48,6 +49,9 @@ MAX_SPEED = 8.0
 DT = 0.05
 G, M, L = 10.0, 1.0, 1.0
 """Gravity (m/s^2), mass (kg) and length (m) of Gymnasium's pendulum."""
+OBS_SCALE = np.array([1.0, 1.0, 1.0 / MAX_SPEED])
+"""The observation [cos th, sin th, thdot] scaled to unit range (thdot by 1/8) before a network or
+a nearest-neighbour search reads it."""
 COST_THETA, COST_THETADOT, COST_TORQUE = 1.0, 0.1, 0.001
 """The environment's cost weights: ``cost = th^2 + 0.1 thdot^2 + 0.001 u^2`` (the paper's eq. reward)."""
 GOAL_OBS = np.array([1.0, 0.0, 0.0])

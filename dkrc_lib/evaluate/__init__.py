@@ -1,5 +1,3 @@
-"""Playing games and measuring them: ``rollouts``, ``metrics``, ``analysis`` and ``strategies``."""
-
-from . import analysis, metrics, rollouts, strategies  # noqa: F401
-
-__all__ = ["analysis", "metrics", "rollouts", "strategies"]
+"""Playing games and measuring them: ``rollouts``, ``metrics``, ``analysis``, ``strategies`` and
+``uncertainty`` (the README's module table says what each holds). Import the module you need:
+this package imports none of them, so that code which needs one does not depend on the others."""

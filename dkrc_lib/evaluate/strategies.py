@@ -176,7 +176,7 @@ class StrategyComparison:
     final_u: dict
     """Mean over the starts of each method's final ``|u|`` (N m)."""
     upright_at_end: dict
-    """Starts from which each method's final ``|theta|`` is below the success angle (0.1 rad)."""
+    """Starts from which each method's final ``|theta|`` is within the success angle (|theta| <= 0.1 rad, as in metrics.success)."""
 
 
 @dataclass(frozen=True)
@@ -201,7 +201,7 @@ class StartOutcomes:
     final_u: dict
     """Per method, per start: the final ``|u|`` (N m)."""
     upright: dict
-    """Per method, per start: the final ``|theta|`` is below the success angle (0.1 rad)."""
+    """Per method, per start: the final ``|theta|`` is within the success angle (|theta| <= 0.1 rad, as in metrics.success)."""
 
 
 def start_outcomes(table: pd.DataFrame, first: str, second: str, right_starts) -> StartOutcomes:
@@ -248,7 +248,7 @@ def start_outcomes(table: pd.DataFrame, first: str, second: str, right_starts) -
         first_less_torque=(wide[("mean |u| (N m)", first)] < wide[("mean |u| (N m)", second)]).to_numpy(bool),
         final_theta=final,
         final_u={m: wide[("final |u| (N m)", m)].to_numpy(float) for m in (first, second)},
-        upright={m: final[m] < SUCCESS_ANGLE for m in (first, second)},
+        upright={m: final[m] <= SUCCESS_ANGLE for m in (first, second)},  # as metrics.success
     )
 
 

@@ -1,4 +1,1 @@
-"""What is learned: the data (``transitions``), the DKRC lift (``dkrc``), the bilinear lifted model (``bilinear``), DDPG (``ddpg``), SB3 agents (``sb3``).
-
-``nets`` holds the one MLP builder and torch's thread setting.
-"""
+"""What is learned: the data, the DKRC lift, the bilinear lifted model, DDPG, SB3 agents (see the README's table "The library" for what each module holds)."""

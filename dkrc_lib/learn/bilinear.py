@@ -36,16 +36,16 @@ import torch
 
 from .. import artifacts
 from ..config import Config, check_choice, check_int, check_positive, check_seed
-from ..envs import GOAL_OBS, MAX_SPEED
+from ..envs import FLIGHT_GOAL, GOAL_OBS, OBS_SCALE
 from .nets import mlp, use_fast_cpu
-from .transitions import STARTS, Transitions, collect_transitions, open_loop_errors
+from .transitions import STARTS, Transitions, collect_transitions, lander_transitions, open_loop_errors
 
-__all__ = ["FORMS", "BilinearConfig", "BilinearModel", "fit_bilinear", "train_bilinear", "prediction_error",
+__all__ = ["FORMS", "BilinearConfig", "BilinearModel", "fit_bilinear", "train_bilinear", "train_lander_bilinear", "prediction_error",
            "PENDULUM_SCALE"]
 
 FORMS = ("bilinear", "linear")
 """Model forms: bilinear in the input (``A z + sum_j u_j (b_j + N_j z)``), or linear (``A z + B u``)."""
-PENDULUM_SCALE = np.array([1.0, 1.0, 1.0 / MAX_SPEED])
+PENDULUM_SCALE = OBS_SCALE
 """The pendulum's observation scale S: theta-dot enters divided by its limit."""
 
 
@@ -383,3 +383,10 @@ def prediction_error(model: BilinearModel, data: Transitions, horizons) -> dict[
     """
     return open_loop_errors(model.lift_obs, lambda z, u: _step(model.A, model.B, model.N, z, u), model.state_of,
                             data, horizons)
+
+
+def train_lander_bilinear(cfg, seed: int = 0, games: int = 200, progress: bool = False) -> BilinearModel:
+    """:func:`train_bilinear` on the lander: the transitions of ``games`` exploratory games
+    (:func:`~dkrc_lib.learn.transitions.lander_transitions`, coded ``"flight"``), its goal, no scaling."""
+    data = lander_transitions(games, seed, "flight")
+    return train_bilinear(cfg, seed, data, goal=FLIGHT_GOAL, scale=np.ones(7), progress=progress)

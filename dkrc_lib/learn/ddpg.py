@@ -24,31 +24,28 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
 import torch
 from torch import nn
 
-from .. import artifacts
 from ..config import Config, check_choice, check_int, check_positive, check_seed
-from ..envs import LANDER_ACT, LANDER_OBS, MAX_TORQUE, make_lander, make_pendulum, play
+from ..envs import make_lander, make_pendulum, play
+from .actor import ENV_SPECS, ActorPolicy
 from .nets import mlp, use_fast_cpu
 
-__all__ = ["DDPGConfig", "LanderDDPGConfig", "ENV_SPECS", "PAPER_TABLE", "ReplayBuffer", "Actor", "Critic",
-           "OUNoise", "train_ddpg", "DDPGPolicy"]
-
-ENV_SPECS = {"pendulum": (3, 1, MAX_TORQUE), "lander": (LANDER_OBS, LANDER_ACT, 1.0)}
-"""Per environment: observation size, action size, and the action's scale (action = scale * mu(x))."""
-
+__all__ = ["DDPGConfig", "LanderDDPGConfig", "PAPER_TABLE", "ReplayBuffer", "Actor", "Critic", "OUNoise",
+           "train_ddpg"]
 
 @dataclass(frozen=True)
 class DDPGConfig(Config):
-    """Everything that defines one DDPG run. The defaults are the paper's table (my-label)."""
+    """Everything that defines one DDPG run. The defaults are the paper's DDPG table."""
 
     env: ClassVar[str] = "pendulum"
-    """The environment it trains on (:data:`ENV_SPECS`): a property of the class, not a field."""
+    """The environment it trains on (:data:`~dkrc_lib.learn.actor.ENV_SPECS`): a property of the class, not a field."""
+    algorithm: ClassVar[str] = "ddpg"
+    """The artifact kind of its trained policy."""
 
     total_steps: int = 50_000
     """Environment steps, one update each (the paper's "5e4 training epochs", read as steps)."""
@@ -92,6 +89,11 @@ class DDPGConfig(Config):
         check_positive("noise_sigma", self.noise_sigma, allow_zero=True)
         check_positive("ou_theta", self.ou_theta, allow_zero=True)
         check_choice("noise", self.noise, ("ou", "gaussian"))
+
+    def make_actor(self) -> "Actor":
+        """The actor network of this configuration (untrained)."""
+        obs_dim, act_dim, _ = ENV_SPECS[self.env]
+        return Actor(self.hidden, obs_dim, act_dim)
 
 
 @dataclass(frozen=True)
@@ -171,78 +173,11 @@ def _soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
         torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
 
 
-def _config_classes() -> dict:
-    from .sb3 import SB3Config, SB3LanderConfig
-
-    return {"DDPGConfig": DDPGConfig, "LanderDDPGConfig": LanderDDPGConfig, "SB3Config": SB3Config,
-            "SB3LanderConfig": SB3LanderConfig}
-
-
-def make_actor(cfg) -> nn.Module:
-    """The actor network of a configuration: its own (``cfg.make_actor()``), else :class:`Actor`."""
-    if hasattr(cfg, "make_actor"):
-        return cfg.make_actor()
-    obs_dim, act_dim, _ = ENV_SPECS[cfg.env]
-    return Actor(cfg.hidden, obs_dim, act_dim)
-
-
-class DDPGPolicy:
-    """The trained actor as a controller: ``act(obs) = scale * mu(obs)`` (the pendulum: 2 * mu(obs)).
-
-    ``cfg`` is the configuration it was trained with: a :class:`DDPGConfig` (or
-    :class:`LanderDDPGConfig`), or an :class:`~dkrc_lib.learn.sb3.SB3Config` (or
-    :class:`~dkrc_lib.learn.sb3.SB3LanderConfig`) for a stable-baselines3 agent.
-    """
-
-    def __init__(self, actor: nn.Module, cfg, history: dict, train_seconds: float, seed: int):
-        self.actor, self.cfg, self.history, self.train_seconds, self.seed = actor.eval(), cfg, history, train_seconds, seed
-        self.train_samples = cfg.total_steps
-        self.obs_dim, self.act_dim, self.scale = ENV_SPECS[cfg.env]
-
-    def reset(self):
-        pass
-
-    @torch.no_grad()
-    def act(self, obs) -> np.ndarray:
-        obs = np.asarray(obs, dtype=np.float32)
-        if obs.shape != (self.obs_dim,):
-            raise ValueError(f"expected an observation of shape ({self.obs_dim},), got {obs.shape}")
-        a = self.actor(torch.as_tensor(obs))
-        if self.cfg.env == "pendulum":
-            return (MAX_TORQUE * a.numpy()).astype(np.float32).reshape(1)
-        return np.clip(self.scale * a.numpy(), -1.0, 1.0).astype(np.float32).reshape(self.act_dim)
-
-    def save(self, stem: str | Path) -> Path:
-        tensors = {f"actor.{k}": v for k, v in self.actor.state_dict().items()}
-        meta = {"kind": "ddpg", "config_class": type(self.cfg).__name__, "config": self.cfg.to_dict(),
-                "seed": self.seed, "train_seconds": self.train_seconds, "history": self.history}
-        return artifacts.save_tensors(stem, tensors, meta)
-
-    @classmethod
-    def load(cls, stem: str | Path, cfg=None, seed: int | None = None) -> "DDPGPolicy":
-        """Load a saved policy; with ``cfg``/``seed`` given, refuse one trained with others.
-
-        Raises
-        ------
-        ArtifactError
-            If the files are missing or corrupt, or were trained with another configuration.
-        """
-        expect = artifacts.expected_meta(cfg, seed, config_class=None if cfg is None else type(cfg).__name__)
-        tensors, meta = artifacts.load_tensors(stem, "ddpg", expect=expect)
-        try:
-            cfg = _config_classes()[meta["config_class"]].from_dict(meta["config"])
-            actor = make_actor(cfg)
-            actor.load_state_dict({k[len("actor."):]: v for k, v in tensors.items()})
-        except (KeyError, RuntimeError, ValueError, TypeError) as err:
-            raise artifacts.ArtifactError(f"{stem}: the artifact does not fit its config: {err}") from None
-        return cls(actor, cfg, meta["history"], meta["train_seconds"], meta["seed"])
-
-
 def _greedy_return(actor: Actor, starts: list[int], cfg=None) -> float:
     from ..evaluate.rollouts import rollout
 
     cfg = DDPGConfig() if cfg is None else cfg
-    policy = DDPGPolicy(actor, cfg, {}, 0.0, 0)
+    policy = ActorPolicy(actor, cfg, {}, 0.0, 0)
     if cfg.env == "pendulum":
         out = float(np.mean([rollout(policy, seed=s).ret for s in starts]))
     else:
@@ -252,7 +187,7 @@ def _greedy_return(actor: Actor, starts: list[int], cfg=None) -> float:
     return out
 
 
-def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> DDPGPolicy:
+def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> ActorPolicy:
     """Train DDPG on Pendulum-v1 (on the lander with a :class:`LanderDDPGConfig`); returns the greedy
     policy and its history.
 
@@ -344,4 +279,4 @@ def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> DDPGPo
             history["critic_loss"].append(float(np.mean(losses)) if losses else float("nan"))
             losses = []
     history["critic_loss"] = [x if np.isfinite(x) else None for x in history["critic_loss"]]
-    return DDPGPolicy(actor, cfg, history, time.perf_counter() - start, seed)
+    return ActorPolicy(actor, cfg, history, time.perf_counter() - start, seed)

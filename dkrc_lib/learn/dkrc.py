@@ -36,15 +36,15 @@ from torch import nn
 
 from .. import artifacts
 from ..config import Config, check_choice, check_int, check_positive, check_seed
-from ..envs import GOAL_OBS, MAX_SPEED
+from ..envs import LANDER_GOAL, GOAL_OBS, OBS_SCALE
 from .nets import mlp, use_fast_cpu
-from .transitions import STARTS, Transitions, collect_transitions, open_loop_errors
+from .transitions import STARTS, Transitions, collect_transitions, lander_transitions, open_loop_errors
 
 __all__ = [
     "DKRCConfig",
     "Lift",
     "DKRCModel",
-    "train_dkrc",
+    "train_dkrc", "train_lander_dkrc",
     "fit_lifted_model",
     "ctrb_rank",
     "dkrc_losses",
@@ -52,7 +52,7 @@ __all__ = [
     "PENDULUM_SCALE",
 ]
 
-PENDULUM_SCALE = np.array([1.0, 1.0, 1.0 / MAX_SPEED])
+PENDULUM_SCALE = OBS_SCALE
 """The pendulum's observation scale: theta-dot enters the networks divided by its limit."""
 
 
@@ -407,3 +407,10 @@ def prediction_error(model: DKRCModel, data: Transitions, horizons) -> dict[int,
     goal = getattr(model, "goal", GOAL_OBS)  # a model without one is the pendulum's
     return open_loop_errors(model.lift_obs, lambda z, u: z @ model.A.T + u @ model.B.T,
                             lambda z: z @ model.C_z.T + goal, data, horizons)
+
+
+def train_lander_dkrc(cfg, seed: int = 0, games: int = 200, progress: bool = False) -> DKRCModel:
+    """:func:`train_dkrc` on the lander: the transitions of ``games`` exploratory games
+    (:func:`~dkrc_lib.learn.transitions.lander_transitions`, coded ``"raw"``), its goal, no scaling."""
+    data = lander_transitions(games, seed, "raw")
+    return train_dkrc(cfg, seed, data, goal=LANDER_GOAL, scale=np.ones(8), progress=progress)

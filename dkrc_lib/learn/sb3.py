@@ -31,7 +31,8 @@ import torch
 from torch import nn
 
 from ..config import Config, check_int, check_positive, check_seed
-from .ddpg import Actor, DDPGPolicy
+from .actor import ActorPolicy
+from .ddpg import Actor
 from .nets import mlp, use_fast_cpu
 
 __all__ = ["SB3Config", "train_sb3_ddpg", "actor_from_sb3", "SB3LanderConfig", "PPOActor", "train_sb3_lander"]
@@ -42,6 +43,8 @@ class SB3Config(Config):
     """Everything that defines one SB3 DDPG run. The defaults are rl-zoo's for Pendulum-v1."""
 
     env: ClassVar[str] = "pendulum"
+    algorithm: ClassVar[str] = "ddpg"
+    """The artifact kind of its trained policy."""
 
     total_steps: int = 20_000
     """Environment steps (rl-zoo: 20,000)."""
@@ -87,6 +90,10 @@ class SB3Config(Config):
         """The actor's hidden widths (as :class:`~dkrc_lib.learn.ddpg.DDPGConfig` calls them)."""
         return tuple(self.net_arch)
 
+    def make_actor(self) -> Actor:
+        """The network of its greedy policy (DDPG's :class:`~dkrc_lib.learn.ddpg.Actor`)."""
+        return Actor(self.hidden)
+
 
 def actor_from_sb3(model, hidden=(400, 300)) -> Actor:
     """Copy an SB3 DDPG actor (``model.actor.mu``) into an :class:`Actor`."""
@@ -96,8 +103,8 @@ def actor_from_sb3(model, hidden=(400, 300)) -> Actor:
     return actor.eval()
 
 
-def train_sb3_ddpg(cfg: SB3Config, seed: int = 0, progress: bool = False) -> DDPGPolicy:
-    """Train SB3 DDPG and return its greedy actor as a :class:`DDPGPolicy` (``policy.cfg`` is ``cfg``)."""
+def train_sb3_ddpg(cfg: SB3Config, seed: int = 0, progress: bool = False) -> ActorPolicy:
+    """Train SB3 DDPG and return its greedy actor as a :class:`ActorPolicy` (``policy.cfg`` is ``cfg``)."""
     import gymnasium as gym
     from stable_baselines3 import DDPG
     from stable_baselines3.common.logger import Logger
@@ -133,11 +140,11 @@ def train_sb3_ddpg(cfg: SB3Config, seed: int = 0, progress: bool = False) -> DDP
         model.learn(total_timesteps=chunk, reset_num_timesteps=False, progress_bar=False)
         done += chunk
         bar.update(chunk)
-        policy = DDPGPolicy(actor_from_sb3(model, cfg.hidden), cfg, {}, 0.0, seed)
+        policy = ActorPolicy(actor_from_sb3(model, cfg.hidden), cfg, {}, 0.0, seed)
         history["eval_steps"].append(done)
         history["eval_returns"].append(float(np.mean([rollout(policy, seed=s).ret for s in eval_starts])))
     bar.close()
-    return DDPGPolicy(actor_from_sb3(model, cfg.hidden), cfg, history, time.perf_counter() - start, seed)
+    return ActorPolicy(actor_from_sb3(model, cfg.hidden), cfg, history, time.perf_counter() - start, seed)
 
 
 @dataclass(frozen=True)
@@ -146,6 +153,8 @@ class SB3LanderConfig(Config):
     LunarLanderContinuous-v2) except ``total_steps`` (rl-zoo: 10^6), which the profile sets."""
 
     env: ClassVar[str] = "lander"
+    algorithm: ClassVar[str] = "ppo"
+    """The artifact kind of its trained policy."""
 
     total_steps: int = 1_015_808
     """Environment steps, a whole number of rollouts of n_envs * n_steps (rl-zoo: 10^6; here 62 rollouts)."""
@@ -211,8 +220,8 @@ def _ppo_actor(model, cfg: SB3LanderConfig) -> PPOActor:
     return actor.eval()
 
 
-def train_sb3_lander(cfg: SB3LanderConfig, seed: int = 0, progress: bool = False) -> DDPGPolicy:
-    """Train SB3 PPO on the lander; its greedy policy as a :class:`DDPGPolicy` (``policy.cfg`` is ``cfg``)."""
+def train_sb3_lander(cfg: SB3LanderConfig, seed: int = 0, progress: bool = False) -> ActorPolicy:
+    """Train SB3 PPO on the lander; its greedy policy as a :class:`ActorPolicy` (``policy.cfg`` is ``cfg``)."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.logger import Logger
@@ -242,8 +251,8 @@ def train_sb3_lander(cfg: SB3LanderConfig, seed: int = 0, progress: bool = False
         model.learn(total_timesteps=chunk, reset_num_timesteps=False, progress_bar=False)
         done += chunk
         bar.update(chunk)
-        policy = DDPGPolicy(_ppo_actor(model, cfg), cfg, {}, 0.0, seed)
+        policy = ActorPolicy(_ppo_actor(model, cfg), cfg, {}, 0.0, seed)
         history["eval_steps"].append(done)
         history["eval_returns"].append(float(np.mean([play(policy, s, env).ret for s in eval_starts])))
     bar.close()
-    return DDPGPolicy(_ppo_actor(model, cfg), cfg, history, time.perf_counter() - start, seed)
+    return ActorPolicy(_ppo_actor(model, cfg), cfg, history, time.perf_counter() - start, seed)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -10,7 +11,7 @@ from ..config import check_choice, check_int, check_seed
 from ..envs import MAX_SPEED, MAX_TORQUE, explore, flight_obs, make_pendulum, model_inputs, set_state, state_to_obs
 
 __all__ = ["STARTS", "Transitions", "collect_transitions", "open_loop_errors", "LANDER_CODINGS", "lander_windows",
-           "collect_lander_transitions"]
+           "collect_lander_transitions", "lander_transitions"]
 
 STARTS = ("uniform", "reset")
 """How data-collection episodes start (see :func:`collect_transitions`)."""
@@ -123,6 +124,15 @@ def collect_lander_transitions(games: int, seed: int, window: int = 20, tail: in
     """Transitions of the lander from ``games`` exploratory games (:func:`~dkrc_lib.envs.explore`: an
     Ornstein-Uhlenbeck process on each action, as in the DKRC paper), cut by :func:`lander_windows`."""
     return lander_windows(explore(games, seed, policy=policy, sigma=sigma, theta=theta), window, tail, coding)
+
+
+@lru_cache(maxsize=8)
+def lander_transitions(games: int, seed: int, coding: str) -> Transitions:
+    """:func:`collect_lander_transitions` of ``games`` exploratory games, collected once per process
+    (the lander's models, their configurations and the chapter read the same data): ``coding``
+    ``"raw"`` for the faithful lander DKRC, ``"flight"`` for lander-dkrc-mpc's model."""
+    check_choice("lander coding", coding, LANDER_CODINGS)
+    return collect_lander_transitions(check_int("games", games), check_seed(seed), coding=coding)
 
 
 def open_loop_errors(lift, step, read, data: Transitions, horizons) -> dict[int, float]:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 __all__ = ["REPO_ROOT", "PAPER_DIR", "data_dir", "data_root", "in_data_root", "artifacts_dir", "results_dir"]
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
+REPO_ROOT = Path(__file__).resolve().parents[1]
 PAPER_DIR = REPO_ROOT / "data" / "paper"
 
 

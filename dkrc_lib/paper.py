@@ -12,7 +12,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..artifacts import read_json
+from .artifacts import read_json
 from .paths import PAPER_DIR
 
 __all__ = ["values", "value", "matrix", "angle", "printed_tolerance", "where", "claims", "claim",

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..config import Config, check_int
+from .config import Config, check_choice, check_int
 
-__all__ = ["Profile", "PROFILES", "MORE_SEEDS", "FEWER_SEEDS", "get_profile", "profile_names"]
+__all__ = ["Profile", "PROFILES", "SEED_GROUPS", "get_profile", "profile_names"]
 
 
 @dataclass(frozen=True)
@@ -26,8 +26,7 @@ class Profile(Config):
     n_eval_episodes: int
     """Games from random starts used to evaluate a controller."""
     n_train_seeds: int
-    """Independent training seeds for learned controllers (those of :data:`MORE_SEEDS`:
-    ``verdict_seeds``; of :data:`FEWER_SEEDS`: ``reference_seeds``)."""
+    """Independent training seeds of the learned controllers of seed group ``"default"`` (:data:`SEED_GROUPS`)."""
     dkrc_transitions: int
     """Transitions of training data for DKRC (the paper's K)."""
     dkrc_epochs: int
@@ -49,12 +48,12 @@ class Profile(Config):
     angle_step_deg: int
     """Step of the grids of starting angles from rest (degrees)."""
     reference_seeds: int = 3
-    """Training seeds of the reference agents of :data:`FEWER_SEEDS` (no verdict rests on them)."""
+    """Training seeds of seed group ``"reference"``: reference agents on which no verdict rests."""
     first_seed: int = 0
     """The first training seed of every learned controller (the builds of two profiles that differ
     only in it, with disjoint seeds, check that the verdicts do not depend on the seeds drawn)."""
     verdict_seeds: int = 10
-    """Training seeds of the controllers of :data:`MORE_SEEDS`, whose verdicts depend on their seeds."""
+    """Training seeds of seed group ``"verdict"``: controllers whose verdicts depend on their seeds."""
     sweep_engine: str = "serial"
     """Engine of the book's sweeps: ``"serial"`` or ``"ray"`` (local Ray, or RAY_ADDRESS)."""
     sweep_episodes: int = 20
@@ -90,23 +89,16 @@ class Profile(Config):
 
     def verdict_seed_list(self) -> list[int]:
         """The ``verdict_seeds`` training seeds from ``first_seed`` on: those of the controllers of
-        :data:`MORE_SEEDS`, and of any other learned model a verdict rests on (e.g. the lifts whose
+        seed group ``"verdict"``, and of any other learned model a verdict rests on (e.g. the lifts whose
         matrices chapter 2 judges)."""
         return list(range(self.first_seed, self.first_seed + self.verdict_seeds))
 
-    def seeds_for(self, name: str) -> list[int]:
-        """The training seeds of the controller ``name`` in this profile's build: ``first_seed``
-        onwards, as many as the profile gives that kind of controller."""
-        if name in MORE_SEEDS:
-            return self.verdict_seed_list()
-        if name in FEWER_SEEDS:
-            n = self.reference_seeds
-        elif name in ("lander-ddpg", "lander-sb3"):
-            n = self.lander_rl_seeds
-        elif name.startswith("lander-"):
-            n = self.lander_train_seeds
-        else:
-            n = self.n_train_seeds
+    def seeds(self, group: str) -> list[int]:
+        """The training seeds of a seed group (:data:`SEED_GROUPS`; each controller of the registry
+        names its own): ``first_seed`` onwards, as many as this profile gives the group."""
+        check_choice("seed group", group, SEED_GROUPS)
+        n = {"verdict": self.verdict_seeds, "reference": self.reference_seeds, "default": self.n_train_seeds,
+             "lander": self.lander_train_seeds, "lander-rl": self.lander_rl_seeds}[group]
         return list(range(self.first_seed, self.first_seed + n))
 
     def __post_init__(self):
@@ -134,18 +126,18 @@ class Profile(Config):
             check_int("dp_grid", n, minimum=2)
 
 
-MORE_SEEDS = ("dkrc-mpc", "ddpg", "dkrc-faithful-mpc")
-"""Controllers trained on ``verdict_seeds`` seeds instead of ``n_train_seeds``: the verdicts that
-compare them with a threshold or with each other (dkrc-all-starts, dkrc-samples, mpc-plan-followed,
-ddpg-all-starts, dkrc-less-training, robust-noise, and chapter 5's strategies) depend on the
-training seed. A seed of dkrc-mpc costs about a minute on 2 cores, one of DDPG with the paper's
-settings about four; the faithful controller's lifts are trained on these seeds for chapter 2
-anyway. The paper profile pays for DDPG's ten with fewer games per ablation row
-(``n_ablation_episodes``)."""
-
-FEWER_SEEDS = ("sb3-ddpg",)
-"""Reference agents trained on ``reference_seeds`` seeds: no verdict rests on them, and the three
-minutes a seed of SB3's DDPG costs are spent on the seeds of :data:`MORE_SEEDS` instead."""
+SEED_GROUPS = {
+    "verdict": "controllers whose verdicts compare them with a threshold or with each other "
+               "(dkrc-mpc, the paper's DDPG, the faithful DKRC): ``verdict_seeds``",
+    "reference": "reference agents on which no verdict rests (SB3's DDPG): ``reference_seeds``",
+    "default": "the other learned pendulum controllers: ``n_train_seeds``",
+    "lander": "the lander's DKRC controllers: ``lander_train_seeds``",
+    "lander-rl": "the lander's RL agents (minutes per seed): ``lander_rl_seeds``",
+}
+"""The groups of training seeds a profile sets. A seed of dkrc-mpc costs about a minute on 2 cores,
+one of DDPG with the paper's settings about four; the paper profile pays for DDPG's ten with fewer
+games per ablation row (``n_ablation_episodes``), and spends the three minutes a seed of SB3's DDPG
+costs on the verdict seeds instead."""
 
 PROFILES: dict[str, Profile] = {
     "quick": Profile(
