@@ -399,9 +399,9 @@ def run_chapters(
     (:func:`is_up_to_date`) is not executed again, unless ``force``. Each time is also
     written to ``data/results/<profile>/timings/<chapter>.json``.
     """
-    scale = get_profile(profile)
-    profile = scale.name
-    seed = scale.first_seed if seed is None else seed
+    prof = get_profile(profile)
+    profile = prof.name
+    seed = prof.first_seed if seed is None else seed
     stems = resolve_chapters(names)
     plan = plan_parameters(stems, profile, seed, extra)
     book_dir = prepare_book_dir(book_dir)
