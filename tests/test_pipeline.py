@@ -288,6 +288,20 @@ def test_a_chapter_runs_again_only_when_an_input_changed(notebooks, tmp_path, da
     (notebooks / "01_reader.md").write_text(READER.replace("# A chapter", "# The chapter"))  # its source
     assert list(run(seed=1)) == ["01_reader"]
     assert list(run(seed=1, force=True)) == ["01_reader"]
+    # the code it ran: the library modules its kernel imported, keyed by their syntax trees
+    stamp = json.loads((book / "_stamps" / "01_reader.json").read_text())["inputs"]
+    assert "dkrc_lib.reads" in stamp["modules"] and "dkrc_lib.control.mpc" not in stamp["modules"]
+    assert "record-modules" not in (book / "chapters" / "01_reader.ipynb").read_text()  # not published
+    from dkrc_lib import codekeys
+
+    real_key = codekeys.CodeBase.key
+    with pytest.MonkeyPatch.context() as mp:  # an edit of a module it did not import: not run again
+        mp.setattr(codekeys.CodeBase, "key", lambda self, ms: real_key(self, [m for m in ms if "mpc" not in m]))
+        assert run(seed=1) == {}
+    with pytest.MonkeyPatch.context() as mp:  # an edit of code it ran: run again
+        mp.setattr(codekeys.CodeBase, "key", lambda self, ms: "edited" if "dkrc_lib.reads" in ms else real_key(self, ms))
+        assert list(run(seed=1)) == ["01_reader"]
+    assert list(run(seed=1)) == ["01_reader"]  # and back
     (book / "chapters" / "01_reader.ipynb").unlink()  # its page is gone
     assert list(run(seed=1)) == ["01_reader"]
     assert any(line.startswith("time per chapter: 01_reader") for line in lines)
