@@ -219,6 +219,9 @@ def train_models(jobs, profile: str | Profile, workers: int = 2) -> None:
     side gives the same artifacts as running them one after the other."""
     prof = get_profile(profile)
     check_int("workers", workers)
-    jobs = [(_spec(name) and name, check_seed(seed)) for name, seed in jobs]
-    todo = [(name, prof.name, seed) for name, seed in jobs if not model_files(name, prof, seed)[0].exists()]
+    todo = []
+    for name, seed in jobs:
+        _spec(name)  # an unknown model is refused before any training
+        if not model_files(name, prof, check_seed(seed))[0].exists():
+            todo.append((name, prof.name, seed))
     run_in_workers(_train_one, todo, workers)
