@@ -17,7 +17,7 @@ from typing import Callable
 from .config import check_choice, check_int, check_seed
 from .profiles import SEED_GROUPS, Profile, get_profile
 from .recipes import dkrc_config
-from .trained import MODEL_SETTINGS, MODELS, load_model, model_config, model_files, resolve
+from .trained import MODELS, load_model, model_config, model_files, resolve
 
 __all__ = ["SETTINGS", "SYSTEMS", "Spec", "CONTROLLERS", "names", "describe", "seeds_for", "check_settings",
            "load", "controller_artifacts", "code_modules", "available"]

@@ -74,6 +74,11 @@ class ModelSpec:
     trainer_args: Callable[[Profile], dict] | None = None
     """Further (JSON) arguments of the trainer at a profile's scale; part of the key."""
 
+    def __post_init__(self):
+        unknown = set(self.settings) - set(MODEL_SETTINGS)
+        if unknown:
+            raise ValueError(f"unknown model settings {sorted(unknown)}; the settings are {', '.join(MODEL_SETTINGS)}")
+
     def module_names(self) -> list[str]:
         """The modules of its trainer and of its model class."""
         return sorted({self.trainer.partition(":")[0], self.model_class.partition(":")[0]})
@@ -164,7 +169,10 @@ def model_key(name: str, cfg, seed: int, profile: str | Profile) -> str:
 def model_stem(name: str, profile: str | Profile, seed: int = 0, settings: dict | None = None) -> Path:
     """Where the artifact of model ``name`` lives: ``data/artifacts/<profile>/<name>-seed<seed>-<key>``."""
     prof, seed = get_profile(profile), check_seed(seed)
-    cfg = model_config(name, prof, seed, settings)
+    return _stem(name, prof, seed, model_config(name, prof, seed, settings))
+
+
+def _stem(name: str, prof: Profile, seed: int, cfg) -> Path:
     return artifacts_dir(prof.name) / f"{name}-seed{seed}-{model_key(name, cfg, seed, prof)}"
 
 
@@ -190,7 +198,7 @@ def load_model(name: str, profile: str | Profile = "paper", seed: int = 0, setti
 
     spec, prof, seed = _spec(name), get_profile(profile), check_seed(seed)
     cfg = model_config(name, prof, seed, settings)
-    stem = artifacts_dir(prof.name) / f"{name}-seed{seed}-{model_key(name, cfg, seed, prof)}"
+    stem = _stem(name, prof, seed, cfg)
     files = (stem.with_suffix(".json"), stem.with_suffix(".safetensors"))
     use_fast_cpu()
     if files[0].exists():
