@@ -15,11 +15,12 @@ from pathlib import Path
 from typing import Callable
 
 from .config import check_choice, check_int, check_seed
+from .control.policy import READINGS
 from .profiles import SEED_GROUPS, Profile, get_profile
 from .recipes import dkrc_config
 from .trained import MODELS, load_model, model_config, model_files, resolve
 
-__all__ = ["SETTINGS", "SYSTEMS", "Spec", "CONTROLLERS", "names", "describe", "seeds_for", "check_settings",
+__all__ = ["SETTINGS", "CHOICES", "SYSTEMS", "Spec", "CONTROLLERS", "names", "describe", "seeds_for", "check_settings",
            "load", "controller_artifacts", "code_modules", "available"]
 
 SETTINGS = {
@@ -27,8 +28,12 @@ SETTINGS = {
     "transitions": "DKRC training transitions K, a multiple of the 20-step episodes (the paper: 2000)",
     "horizon": "MPC planning horizon in steps (the book: 30)",
     "steps": "DDPG environment steps (the paper: 5e4)",
+    "reading": "how a pendulum controller reads (cos, sin): 'projected' on the unit circle (the default) or "
+               "'raw' (the paper's)",
 }
 """The settings a controller can be made with, instead of its profile's defaults."""
+CHOICES = {"reading": READINGS}
+"""The settings whose value is one of a few words (the others are integers)."""
 SYSTEMS = ("pendulum", "lander")
 
 
@@ -64,7 +69,8 @@ class Spec:
 
 
 _POL, _LANDER = "dkrc_lib.control.policies", "dkrc_lib.control.lander"
-_LIFTED, _MPC = ("lift_dim", "transitions"), ("lift_dim", "transitions", "horizon")
+_LIFTED, _MPC = ("lift_dim", "transitions", "reading"), ("lift_dim", "transitions", "horizon", "reading")
+_ACTOR = "dkrc_lib.control.policy:ProjectedReading"
 
 
 def _local_check(prof: Profile, settings: dict):
@@ -80,23 +86,23 @@ CONTROLLERS: dict[str, Spec] = {
                                 f"{_POL}:LiftedMPC", "dkrc-state-kept", _MPC, "default"),
     "dkrc-state-kept-lqr": Spec("DKRC, state kept in the lift, 10-step loss; LQR on that lifted model", "pendulum",
                                 f"{_POL}:LiftedLQR", "dkrc-state-kept", _LIFTED, "default"),
-    "dkrc-mpc": Spec("DKRC with one global bilinear lifted model: LTV MPC along the previous plan, angle cost",
-                     "pendulum", f"{_POL}:BilinearMPC", "bilinear", _MPC, "verdict"),
+    "dkrc-mpc": Spec("DKRC with one global bilinear lifted model: MPC by iterative LQR on it, from both directions "
+                     "at a game's start, angle cost", "pendulum", f"{_POL}:dkrc_mpc", "bilinear", _MPC, "verdict"),
     "dkrc-linear-mpc": Spec("dkrc-mpc's lift and training with a linear lifted model (its ablation)", "pendulum",
-                            f"{_POL}:BilinearMPC", "linear", _MPC, "default"),
+                            f"{_POL}:dkrc_mpc", "linear", _MPC, "default"),
     "dkrc-local-mpc": Spec("DKRC-local: no learned lift; local least-squares models of the recorded transitions, "
                            "refitted along the plan, angle cost", "pendulum",
                            "dkrc_lib.control.local:dkrc_local_controller", None, ("transitions", "horizon"),
                            "default", _local_check),
     "el-mpc": Spec("MPC on the Euler-Lagrange ZOH model as the paper prints it (eq. zoh_mat)", "pendulum",
-                   f"{_POL}:paper_el_mpc", settings=("horizon",)),
+                   f"{_POL}:paper_el_mpc", settings=("horizon", "reading")),
     "el-lqr": Spec("LQR on the ZOH of the Euler-Lagrange linearisation in (th, thdot)", "pendulum", f"{_POL}:el_lqr"),
     "optimal": Spec("true-model optimum: dynamic programming on a (th, thdot) grid", "pendulum",
                     "dkrc_lib.control.optimal:optimal_controller"),
-    "ddpg": Spec("DDPG with the paper's hyperparameters (the paper's DDPG table)", "pendulum", None, "ddpg",
-                 ("steps",), "verdict"),
-    "sb3-ddpg": Spec("stable-baselines3 DDPG with the rl-zoo hyperparameters", "pendulum", None, "sb3-ddpg",
-                     ("steps",), "reference"),
+    "ddpg": Spec("DDPG with the paper's hyperparameters (the paper's DDPG table)", "pendulum", _ACTOR, "ddpg",
+                 ("steps", "reading"), "verdict"),
+    "sb3-ddpg": Spec("stable-baselines3 DDPG with the rl-zoo hyperparameters", "pendulum", _ACTOR, "sb3-ddpg",
+                     ("steps", "reading"), "reference"),
     "lander-dkrc-faithful-mpc": Spec(
         "Lunar Lander: the paper's DKRC (raw observations and actions), MPC on its lifted linear model", "lander",
         f"{_LANDER}:LanderLiftedMPC", "lander-dkrc-faithful", seeds="lander"),
@@ -159,7 +165,7 @@ def check_settings(name: str, settings: dict | None, profile: str | Profile = "p
         if key not in spec.settings:
             takes = ", ".join(spec.settings) or "none"
             raise ValueError(f"controller {name} takes no setting {key!r}; it takes: {takes}")
-        settings[key] = check_int(key, value)
+        settings[key] = check_choice(key, value, CHOICES[key]) if key in CHOICES else check_int(key, value)
     model_settings, _ = _split(spec, settings)
     if model_settings:
         model_config(spec.model, prof, 0, model_settings)
@@ -183,12 +189,15 @@ def load(name: str, profile: str | Profile = "paper", seed: int = 0, settings: d
     spec, prof, seed = _spec(name), get_profile(profile), check_seed(seed)
     settings = check_settings(name, settings, prof)
     use_fast_cpu()
+    reading = settings.pop("reading", None)
     if spec.model is not None:
         model_settings, own = _split(spec, settings)
         model = load_model(spec.model, prof, seed, model_settings)
         controller = model if spec.make is None else resolve(spec.make)(model, **own)
     else:
         controller = resolve(spec.make)(prof, seed, **settings)
+    if reading is not None:
+        controller.reading = reading
     controller.name = name
     return controller
 

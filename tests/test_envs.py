@@ -116,3 +116,4 @@ def test_angle_helpers_round_trip():
     back, thd = envs.obs_to_state(envs.state_to_obs(th, 0.5))
     np.testing.assert_allclose(back, th, atol=1e-12)
     assert envs.angle_normalize(np.pi + 0.1) == pytest.approx(-np.pi + 0.1)
+

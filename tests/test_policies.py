@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dkrc_lib import envs
-from dkrc_lib.control import local, lqr, mpc, optimal, policies
+from dkrc_lib.control import local, lqr, mpc, optimal, policies, policy
 from dkrc_lib.control.optimal import ValueGrid
 from dkrc_lib.evaluate import rollouts
 from dkrc_lib.models.costs import OBS_Q, TORQUE_R
@@ -33,6 +33,7 @@ class IdentityLiftModel:
 def test_lifted_lqr_is_minus_k_z_clipped():
     model = IdentityLiftModel()
     policy = policies.LiftedLQR(model)
+    policy.reading = "raw"  # the made-up observations below are off the circle: read them as given
     K, _, E = lqr.dlqr(A3, B3, OBS_Q + 1e-8 * np.eye(3), TORQUE_R)
     np.testing.assert_allclose(policy.K, K)
     assert np.all(np.abs(policy.eigenvalues) < 1)
@@ -96,7 +97,7 @@ def test_lifted_mpc_plans_from_the_lifted_state_and_decodes_the_plan():
     model = IdentityLiftModel()
     policy = policies.LiftedMPC(model, horizon=10)
     assert policy.planned_obs() is None
-    obs = X_STAR + np.array([0.0, 0.2, 0.5])
+    obs = envs.state_to_obs(0.2, 0.5)  # on the circle: read as measured
     u = policy.act(obs)
     plan = policy.planned_obs()
     assert plan.shape == (11, 3)
@@ -203,3 +204,57 @@ def test_policies_refuse_an_observation_of_the_wrong_shape(name):
         with pytest.raises(ValueError, match=r"expected a pendulum observation of shape \(3,\), got"):
             policy.act(bad)
     assert policy.act(X_STAR).shape == (1,)
+
+
+# -- how a controller reads the observation ------------------------------------------------------
+
+def test_on_circle_leaves_a_clean_observation_unchanged_bit_for_bit():
+    env = envs.make_pendulum(seed=3)
+    env.reset(seed=3)
+    for _ in range(20):
+        obs, *_ = env.step(env.action_space.sample())
+        assert np.array_equal(policy.on_circle(obs), obs.astype(float))
+
+
+def test_on_circle_maps_a_scaled_observation_back_to_the_circle():
+    theta, thetadot, ratio = 0.4, -1.5, 0.7
+    read = policy.on_circle(ratio * envs.state_to_obs(theta, thetadot))
+    assert np.hypot(read[0], read[1]) == pytest.approx(1.0)
+    assert envs.obs_to_state(read)[0] == pytest.approx(theta)  # the angle is untouched
+    assert read[2] == pytest.approx(ratio * thetadot)  # a velocity read low stays low
+
+
+def test_a_controller_reads_projected_by_default_and_raw_when_told():
+    c = policies.StateMPC(A3, B3)
+    clean = envs.state_to_obs(0.02, 0.0)  # near the top: the plan's torque within the bounds
+    c.reset()
+    u_clean = c.act(clean)[0]
+    c.reset()
+    assert c.act(0.8 * clean)[0] == pytest.approx(u_clean, abs=1e-6)  # projected: the angle as measured
+    c.reading = "raw"
+    c.reset()
+    assert abs(c.act(0.8 * clean)[0] - u_clean) > 1e-3  # raw: (cos, sin) 20% short, another state
+    with pytest.raises(ValueError, match="reading"):
+        c.reading = "filtered"
+
+
+class _Echo:
+    """A trained actor stand-in that returns what it read."""
+
+    train_samples, train_seconds = 7, 1.5
+
+    def reset(self):
+        pass
+
+    def act(self, obs):
+        return np.asarray(obs, dtype=np.float32)
+
+
+def test_a_trained_actor_reads_through_the_projection():
+    wrapped = policy.ProjectedReading(_Echo())
+    clean = np.array([np.cos(1.0), np.sin(1.0), 2.0], dtype=np.float32)
+    assert np.array_equal(wrapped.act(clean), clean)  # clean: the same bits in
+    np.testing.assert_allclose(wrapped.act(0.6 * clean), [clean[0], clean[1], 0.6 * clean[2]], rtol=1e-6)
+    wrapped.reading = "raw"
+    np.testing.assert_allclose(wrapped.act(0.6 * clean), 0.6 * clean, rtol=1e-6)
+    assert (wrapped.train_samples, wrapped.train_seconds) == (7, 1.5)

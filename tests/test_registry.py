@@ -239,3 +239,16 @@ def test_an_evaluation_plays_each_controllers_own_seeds(tiny_profile):
     frame, _ = comparison.evaluate_controllers(["dkrc-mpc", "dkrc-local-mpc"], "tiny", episodes=1)
     assert list(zip(frame["controller"], frame["train seed"])) == [
         ("dkrc-mpc", 0), ("dkrc-mpc", 1), ("dkrc-local-mpc", 0)]
+
+
+def test_the_reading_setting_is_a_word_for_the_controllers_that_read_cos_and_sin(tiny_profile, data_dir):
+    raw = registry.load("dkrc-state-kept-mpc", "tiny", 0, {"reading": "raw"})
+    assert raw.reading == "raw" and registry.load("dkrc-state-kept-mpc", "tiny", 0).reading == "projected"
+    assert registry.load("el-mpc", settings={"reading": "raw"}).reading == "raw"
+    with pytest.raises(ValueError, match="unknown reading 'noisy'; choose from projected, raw"):
+        registry.check_settings("dkrc-mpc", {"reading": "noisy"})
+    with pytest.raises(ValueError, match="takes no setting 'reading'"):  # it always reads on the circle
+        registry.check_settings("dkrc-local-mpc", {"reading": "raw"})
+    assert {n for n, s in registry.CONTROLLERS.items() if "reading" in s.settings} == {
+        "dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc", "dkrc-state-kept-lqr", "dkrc-mpc",
+        "dkrc-linear-mpc", "el-mpc", "ddpg", "sb3-ddpg"}

@@ -34,7 +34,7 @@ from ..envs import GOAL_OBS
 from ..envs import OBS_SCALE, obs_to_state, pendulum_step, state_to_obs, unit_circle
 from ..learn.transitions import Transitions
 
-__all__ = ["LocalModel", "TrueLocalModel", "local_dkrc_data", "dkrc_local_mpc", "dkrc_local_controller"]
+__all__ = ["LocalModel", "TrueLocalModel", "ExactPendulum", "local_dkrc_data", "dkrc_local_mpc", "dkrc_local_controller"]
 
 
 def _features(x: np.ndarray) -> np.ndarray:
@@ -135,6 +135,62 @@ class TrueLocalModel:
         for u in np.asarray(us, dtype=float).reshape(-1):
             xs.append(self._f(xs[-1][None], np.array([u]))[0])
         return np.array(xs)
+
+
+class ExactPendulum:
+    """Gymnasium's update as a model with the interface of a bilinear lifted model (``lift_obs``,
+    ``state_of``, ``step``, ``rollout``, ``linearise``, ``A``, ``B``, ``C_z``): its state is
+    ``e = x - x*`` in observation coordinates, its Jacobians are central finite differences at each
+    ``(x_k, u_k)``. A planner run on it shows what the planner itself can reach, with no model error.
+    """
+
+    d, m, n = 3, 1, 3
+    n_samples, train_seconds = 0, 0.0
+    goal = GOAL_OBS
+
+    def __init__(self, h: float = 1e-6):
+        self.h = h
+        self.C_z = np.eye(3)
+        A, B = self.linearise(np.zeros((1, 3)), np.zeros((1, 1)))[:2]
+        self.A, self.B = A[0], B[0]
+
+    @staticmethod
+    def _f(x, u):
+        th, thd = obs_to_state(x)
+        return state_to_obs(*pendulum_step(th, thd, u))
+
+    def lift_obs(self, obs) -> np.ndarray:
+        return unit_circle(np.asarray(obs, dtype=float)) - GOAL_OBS
+
+    def state_of(self, z) -> np.ndarray:
+        return np.asarray(z) + GOAL_OBS
+
+    def step(self, z, u) -> np.ndarray:
+        return self._f(np.asarray(z) + GOAL_OBS, np.asarray(u, dtype=float).reshape(-1)[0]) - GOAL_OBS
+
+    def rollout(self, z0, us) -> np.ndarray:
+        zs = [np.asarray(z0, dtype=float)]
+        for u in np.asarray(us, dtype=float).reshape(-1, 1):
+            zs.append(self.step(zs[-1], u))
+        return np.array(zs)
+
+    def linearise(self, z_bar, u_bar):
+        """``(As (h, 3, 3), Bs (h, 3, 1), cs (h, 3))`` with ``e' ~= A_k e + B_k u + c_k`` near each point."""
+        x = np.atleast_2d(z_bar) + GOAL_OBS
+        u = np.asarray(u_bar, dtype=float).reshape(-1)
+        h = self.h
+        A = np.empty((len(x), 3, 3))
+        for j in range(3):
+            dx = np.zeros(3)
+            dx[j] = h
+            A[:, :, j] = (self._f(x + dx, u) - self._f(x - dx, u)) / (2 * h)
+        B = ((self._f(x, u + h) - self._f(x, u - h)) / (2 * h))[:, :, None]
+        c = self._f(x, u) - GOAL_OBS - np.einsum("hij,hj->hi", A, x - GOAL_OBS) - B[:, :, 0] * u[:, None]
+        return A, B, c
+
+    def linearise_along(self, z0, u_bar):
+        z = self.rollout(z0, np.asarray(u_bar)[:-1])
+        return (z, *self.linearise(z, u_bar))
 
 
 def local_dkrc_data(profile, seed: int, transitions: int | None = None) -> Transitions:

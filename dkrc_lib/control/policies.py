@@ -19,23 +19,29 @@ AngleLQR      u = -K [theta, thetadot] with a gain from a model in (theta, theta
 
 from __future__ import annotations
 
+import time
+from functools import partial
+
 import numpy as np
 
-from ..config import check_choice, check_int
-from ..envs import GOAL_OBS, MAX_TORQUE, obs_to_state, pendulum_cost, pendulum_step, unit_circle
+from ..config import check_choice, check_int, check_positive
+from ..envs import COST_THETA, COST_THETADOT, GOAL_OBS, MAX_TORQUE, obs_to_state, pendulum_cost, pendulum_step, unit_circle
 from ..models.costs import OBS_Q, TORQUE_R, angle_stage_cost
+from .ilqr import ilqr
 from .lqr import dlqr
 from .mpc import MPC
 from .policy import Policy, check_obs as _obs
 
 __all__ = [
     "MPC_HORIZON",
+    "PLANNERS",
     "Policy",
     "paper_el_mpc",
     "el_lqr",
     "LiftedMPC",
     "LiftedLQR",
     "BilinearMPC",
+    "dkrc_mpc",
     "LocalMPC",
     "StateMPC",
     "AngleLQR",
@@ -58,7 +64,7 @@ class LiftedMPC(Policy):
         self.mpc.reset()
 
     def act(self, obs):
-        return self.mpc.solve(self.model.lift_obs(_obs(obs))).astype(np.float32)
+        return self.mpc.solve(self.model.lift_obs(self.read(obs))).astype(np.float32)
 
     def planned_obs(self) -> np.ndarray | None:
         """The current plan in observation space, through the decoder ((H+1, 3))."""
@@ -87,18 +93,33 @@ class LiftedLQR(Policy):
         self.train_samples, self.train_seconds = model.n_samples, model.train_seconds
 
     def act(self, obs):
-        u = -self.K @ self.model.lift_obs(_obs(obs))
+        u = -self.K @ self.model.lift_obs(self.read(obs))
         return np.clip(u, -MAX_TORQUE, MAX_TORQUE).astype(np.float32)
+
+
+PLANNERS = ("rti", "ilqr")
+"""How :class:`BilinearMPC` plans: ``"rti"``, one convex QP along the previous plan per step (a real-time
+iteration); ``"ilqr"``, iterative LQR on the model until the plan stops changing
+(:func:`dkrc_lib.control.ilqr.ilqr`)."""
 
 
 class BilinearMPC(Policy):
     """MPC on one global bilinear lifted model (:class:`~dkrc_lib.learn.bilinear.BilinearModel`).
 
-    At each step the previous plan's inputs, shifted by one step (the last one repeated),
-    are rolled out with the model from z(x); the bilinear model linearised along that
-    rollout (:meth:`~dkrc_lib.learn.bilinear.BilinearModel.linearise`) is the time-varying
-    affine model of one convex QP (a real-time iteration). The first step of a game
-    linearises along zero torque. The model is never refitted.
+    ``planner = "rti"``: at each step the previous plan's inputs, shifted by one step (the last one
+    repeated), are rolled out with the model from z(x); the bilinear model linearised along that
+    rollout (:meth:`~dkrc_lib.learn.bilinear.BilinearModel.linearise`) is the time-varying affine
+    model of one convex QP (a real-time iteration). The first step of a game linearises along zero
+    torque.
+
+    ``planner = "ilqr"``: the same cost minimised on the bilinear model itself by iterative LQR
+    (:func:`~dkrc_lib.control.ilqr.ilqr`), warm-started from the shifted plan, at most
+    ``iterations`` iterations per step (``first_iterations`` at a game's start) until no torque moves
+    by more than ``tol``. With ``directions``, a game's first plan is made from zero torque and
+    from full torque either way, and the cheapest is kept (the swing-up can go either way).
+
+    The model is never refitted. Any model with the bilinear model's interface can be planned on
+    (e.g. :class:`~dkrc_lib.control.local.ExactPendulum`, the true dynamics).
 
     Parameters
     ----------
@@ -109,31 +130,108 @@ class BilinearMPC(Policy):
         model at the top in both cases.
     """
 
-    def __init__(self, model, horizon: int = MPC_HORIZON, cost: str = "angle", backend: str = "osqp"):
+    def __init__(self, model, horizon: int = MPC_HORIZON, cost: str = "angle", backend: str = "osqp",
+                 planner: str = "rti", iterations: int = 3, first_iterations: int = 30, tol: float = 1e-3,
+                 directions: bool = False):
         self.cost = check_choice("cost", cost, ("obs", "angle"))
+        self.planner = check_choice("planner", planner, PLANNERS)
         if model.d != 3 or model.m != 1:
             raise ValueError(f"BilinearMPC is the pendulum's: a model of 3 observations and 1 input, got {model.d}, {model.m}")
         self.model = model
         self.horizon = check_int("horizon", horizon)
+        self.iterations = check_int("iterations", iterations)
+        self.first_iterations = check_int("first_iterations", first_iterations)
+        self.tol = check_positive("tol", tol)
+        self.directions = bool(directions)
         self.mpc = MPC(model.A, model.B, model.C_z, OBS_Q, _R, self.horizon, backend=backend)
+        try:  # the model's LQR at the goal: a first plan that holds the top where it can
+            self._K = dlqr(model.A, model.B, self.mpc.Qz + 1e-8 * np.eye(model.n), np.diag(self.mpc.R))[0]
+        except Exception:  # no stabilising solution: no such first plan
+            self._K = None
         self.train_samples, self.train_seconds = model.n_samples, model.train_seconds
+        self._step = model.step
+        if getattr(model, "N", None) is not None:  # the bilinear step of one input, without einsum
+            A, b, N = model.A, model.B[:, 0], model.N[0]
+            self._step = lambda z, u: A @ z + u[0] * (N @ z + b)
+        self.reset()
 
     def reset(self):
         self.mpc.reset()
         self._z0 = None
+        self.iterations_used: list[int] = []
+
+    def first_guesses(self, z0) -> list[np.ndarray]:
+        """The inputs a game's first plan also starts from (with ``directions``): full torque one way
+        for ``j`` steps and the other way after, for both signs and ``j`` = 0, H/6, 2H/6 ... (the
+        swing-up can go either way, with a pump or without), and the model's LQR rolled out."""
+        H, umax = self.horizon, float(self.mpc.umax[0])
+        out = []
+        for j in range(0, H, max(1, H // 6)):
+            for sign in (1.0, -1.0):
+                u = np.full((H, 1), -sign * umax)
+                u[:j] = sign * umax
+                out.append(u)
+        if self._K is not None:
+            out.append(self._lqr_inputs(z0))
+        return out
+
+    def _lqr_inputs(self, z0) -> np.ndarray:
+        """The torques (H, 1) of the model's LQR, ``clip(-K z)``, rolled out on the model from z0."""
+        umax, z, us = self.mpc.umax, np.asarray(z0, float), np.empty((self.horizon, 1))
+        for t in range(self.horizon):
+            us[t] = np.clip(-self._K @ z, -umax, umax)
+            z = self._step(z, us[t])
+        return us
 
     def nominal_inputs(self) -> np.ndarray:
-        """The inputs (H, 1) the next QP linearises along: the previous plan shifted, or zeros."""
+        """The inputs (H, 1) the next plan starts from: the previous plan shifted, or zeros."""
         shifted = self.mpc.shifted_plan()
         return np.zeros((self.horizon, 1)) if shifted is None else shifted
 
-    def act(self, obs):
-        z0 = self._z0 = self.model.lift_obs(_obs(obs))
-        z_bar, As, Bs, cs = self.model.linearise_along(z0, self.nominal_inputs())
-        stage = None
+    def _stage(self, z) -> tuple[np.ndarray, np.ndarray]:
         if self.cost == "angle":
-            stage = angle_stage_cost(self.model.state_of(z_bar))
-        return self.mpc.solve_ltv(z0, As, Bs, cs, stage).astype(np.float32)
+            return angle_stage_cost(self.model.state_of(z))
+        return np.repeat(OBS_Q[None], len(z), 0), np.zeros((len(z), 3))
+
+    def trajectory_cost(self, z, us) -> float:
+        """The cost the planner minimises, of states z (H+1, n) and inputs us (H, 1): the stage cost of
+        steps 1..H-1 (the environment's angle cost, or the quadratic cost on x - x*), the terminal
+        value ``z_H^T P z_H`` and the torque cost."""
+        x = self.model.state_of(z[1:self.horizon])
+        if self.cost == "angle":
+            th, thd = obs_to_state(x)
+            stage = float(np.sum(COST_THETA * th**2 + COST_THETADOT * thd**2))
+        else:
+            e = x - GOAL_OBS
+            stage = float(np.einsum("hi,ij,hj->", e, OBS_Q, e))
+        return stage + float(z[-1] @ self.mpc.P @ z[-1]) + float(np.sum(self.mpc.R * us**2))
+
+    def act(self, obs):
+        z0 = self._z0 = self.model.lift_obs(self.read(obs))
+        if self.planner == "rti":
+            z_bar, As, Bs, cs = self.model.linearise_along(z0, self.nominal_inputs())
+            stage = None
+            if self.cost == "angle":
+                stage = angle_stage_cost(self.model.state_of(z_bar))
+            self.iterations_used.append(1)
+            return self.mpc.solve_ltv(z0, As, Bs, cs, stage).astype(np.float32)
+        first, started = self.mpc.plan_u is None, time.perf_counter()
+        plan = partial(ilqr, self.model, z0, cost=self.trajectory_cost, stage=self._stage, P=self.mpc.P,
+                       R=self.mpc.R, umax=self.mpc.umax, C=self.model.C_z, tol=self.tol, step=self._step)
+        if first and self.directions:  # a few iterations from every guess, then the cheapest refined
+            tried = [plan(u0, iterations=self.iterations)
+                     for u0 in [self.nominal_inputs(), *self.first_guesses(z0)]]
+            best = min(tried, key=lambda p: p.cost)
+            refined = plan(best.u, iterations=self.first_iterations)
+            self.iterations_used.append(sum(p.iterations for p in tried) + refined.iterations)
+            best = refined
+        else:
+            best = plan(self.nominal_inputs(), iterations=self.first_iterations if first else self.iterations)
+            self.iterations_used.append(best.iterations)
+        self.mpc.plan_u, self.mpc.plan_z = best.u, best.z
+        self.mpc.solves += 1
+        self.mpc.solver_seconds.append(time.perf_counter() - started)  # the planner's own time
+        return best.u[0].astype(np.float32)
 
     def planned_z(self) -> np.ndarray | None:
         """The bilinear model's prediction under the planned torques ((H+1, n)); the QP planned
@@ -146,6 +244,12 @@ class BilinearMPC(Policy):
         """The current plan in observation space ((H+1, 3)), read off the lifted states."""
         z = self.planned_z()
         return None if z is None else unit_circle(self.model.state_of(z))
+
+
+def dkrc_mpc(model, horizon: int = MPC_HORIZON) -> BilinearMPC:
+    """``dkrc-mpc`` (and ``dkrc-linear-mpc``): MPC on the lifted model by iterative LQR, from both
+    directions at a game's start (chosen on the development games, chapter 3)."""
+    return BilinearMPC(model, horizon, planner="ilqr", directions=True)
 
 
 class LocalMPC(Policy):
@@ -186,7 +290,7 @@ class LocalMPC(Policy):
         return np.vstack([x0[None], self.mpc.plan_z[2:] + GOAL_OBS])
 
     def act(self, obs):
-        x0 = unit_circle(_obs(obs))
+        x0 = unit_circle(_obs(obs))  # always on the circle, whatever its reading
         points = self.linearisation_points(x0)
         As, Bs, cs = self.local.fit(points)
         stage = angle_stage_cost(points) if self.cost == "angle" else None
@@ -207,7 +311,7 @@ class StateMPC(Policy):
         self.mpc.reset()
 
     def act(self, obs):
-        return self.mpc.solve(_obs(obs) - GOAL_OBS).astype(np.float32)
+        return self.mpc.solve(self.read(obs) - GOAL_OBS).astype(np.float32)
 
 
 class AngleLQR(Policy):

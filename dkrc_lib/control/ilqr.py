@@ -1,0 +1,172 @@
+"""Iterative LQR: a receding-horizon planner that converges on a nonlinear model.
+
+The plan minimises, over inputs ``u_0 .. u_{H-1}`` within ``|u| <= umax``,
+
+.. math::
+    J = \\sum_{k=1}^{H-1} \\ell(z_k) + z_H^\\top P z_H + \\sum_{k=0}^{H-1} u_k^\\top R u_k,
+    \\qquad z_{k+1} = f(z_k, u_k),
+
+on a model with ``step`` (f) and ``linearise`` (its Jacobians along a trajectory). Each iteration
+linearises the model along the current plan, models the stage cost ``l`` as a quadratic there
+(Gauss-Newton: the cost's ``(W_k, q_k)`` on the outputs ``y = C z``), solves that linear-quadratic
+problem by a backward Riccati pass (gains ``k_k``, ``K_k``) and rolls the *model* out with the
+feedback ``u_k = clip(u_bar_k + a k_k + K_k (z_k - z_bar_k))``, halving ``a`` until the exact cost
+``J`` decreases. The feedback is what makes it converge where repeated open-loop QPs stall: the new
+plan is rolled out around the old one instead of diverging along an unstable mode. Inputs that the
+bounds clamp are held there (their feedback gain is zeroed, as in box-constrained DDP).
+
+On a linear model with a quadratic cost and inactive bounds the first iteration is the exact
+LQ solution (the finite-horizon LQR), and the second finds nothing to improve.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Plan", "ilqr", "rollout"]
+
+
+@dataclass
+class Plan:
+    """What :func:`ilqr` found."""
+
+    u: np.ndarray
+    """Inputs (H, m)."""
+    z: np.ndarray
+    """The model's states under them (H+1, n)."""
+    cost: float
+    """Their cost J."""
+    iterations: int
+    """Backward passes made."""
+    converged: bool
+    """The last iteration moved no input by more than ``tol`` (or could not lower the cost)."""
+
+
+def rollout(model, z0, us) -> np.ndarray:
+    """The model's states (H+1, n) from ``z0`` under the inputs ``us`` (H, m)."""
+    z = np.empty((len(us) + 1, len(z0)))
+    z[0] = z0
+    for t, u in enumerate(us):
+        z[t + 1] = model.step(z[t], u)
+    return z
+
+
+def _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg):
+    """The gains (k (H, m), K (H, m, n)) of the LQ problem around (z, u); the stage cost of step 0 is a
+    constant (the state is given) and is left out, as in :class:`dkrc_lib.control.mpc.MPC`."""
+    H, n = As.shape[0], As.shape[1]
+    m = Bs.shape[2]
+    y = z[:H] @ C.T
+    WC = Ws @ C  # (H, p, n)
+    lx = 2.0 * np.matmul(y[:, None, :], WC)[:, 0] + qs @ C
+    lxx = 2.0 * (C.T @ WC)
+    lx[0], lxx[0] = 0.0, 0.0
+    Vx = 2.0 * P @ z[H]
+    Vxx = 2.0 * P
+    k = np.zeros((H, m))
+    K = np.zeros((H, m, n))
+    if m == 1:
+        return _backward_one(As, Bs[:, :, 0], lx, lxx, Vx, Vxx, u[:, 0], 2.0 * R[0] + reg, R[0], umax[0])
+    Ruu = 2.0 * np.diag(R) + reg * np.eye(m)
+    for t in range(H - 1, -1, -1):
+        A, B = As[t], Bs[t]
+        VxxA = Vxx @ A
+        Qx = lx[t] + Vx @ A
+        Qu = 2.0 * R * u[t] + Vx @ B
+        Qxx = lxx[t] + A.T @ VxxA
+        Quu = Ruu + B.T @ Vxx @ B
+        Qux = B.T @ VxxA
+        Quu_inv = np.linalg.inv(0.5 * (Quu + Quu.T))
+        kt, Kt = -Quu_inv @ Qu, -Quu_inv @ Qux
+        target = u[t] + kt
+        clamped = np.abs(target) > umax
+        if clamped.any():  # hold a clamped input at its bound, without feedback
+            kt = np.where(clamped, np.clip(target, -umax, umax) - u[t], kt)
+            Kt = np.where(clamped[:, None], 0.0, Kt)
+        k[t], K[t] = kt, Kt
+        QuuK = Quu @ Kt
+        Vx = Qx + kt @ QuuK + Qu @ Kt + kt @ Qux
+        Vxx = Qxx + Kt.T @ QuuK + Kt.T @ Qux + Qux.T @ Kt
+        Vxx = 0.5 * (Vxx + Vxx.T)
+    return k, K
+
+
+def _backward_one(As, bs, lx, lxx, Vx, Vxx, u, ruu, r, umax):
+    """:func:`_backward` for one input (scalars where the general pass has 1 x 1 matrices)."""
+    H, n = bs.shape
+    k = np.zeros((H, 1))
+    K = np.zeros((H, 1, n))
+    outer = np.outer
+    for t in range(H - 1, -1, -1):
+        A, b = As[t], bs[t]
+        Vb = Vxx @ b
+        Qx = lx[t] + Vx @ A
+        Qu = 2.0 * r * u[t] + float(Vx @ b)
+        Qxx = lxx[t] + A.T @ (Vxx @ A)
+        Quu = ruu + float(b @ Vb)
+        Qux = Vb @ A
+        target = u[t] - Qu / Quu
+        if abs(target) > umax:  # hold a clamped input at its bound, without feedback
+            kt, Kt = (umax if target > 0 else -umax) - u[t], np.zeros(n)
+        else:
+            kt, Kt = -Qu / Quu, -Qux / Quu
+        k[t, 0], K[t, 0] = kt, Kt
+        Vx = Qx + Kt * (Quu * kt + Qu) + Qux * kt
+        KQ = outer(Kt, Qux)
+        Vxx = Qxx + Quu * outer(Kt, Kt) + KQ + KQ.T
+    return k, K
+
+
+def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, tol: float = 1e-3,
+         reg: float = 1e-6, steps=(1.0, 0.5, 0.25, 0.125, 0.0625), step=None) -> Plan:
+    """Plan from ``z0`` by iterative LQR, starting from the inputs ``u_init`` (H, m).
+
+    Parameters
+    ----------
+    model
+        Has ``step(z, u) -> z'`` (one state (n,), one input (m,)) and ``linearise(z_bar, u_bar) ->
+        (As, Bs, cs)`` (the affine models around each ``(z_k, u_k)``, H of them).
+    cost
+        ``cost(z, u) -> float``: the exact J of states (H+1, n) and inputs (H, m).
+    stage
+        ``stage(z) -> (Ws (H, p, p), qs (H, p))``: the stage cost as a quadratic in ``y = C z``
+        around each state ``z_k`` (row 0 is not used).
+    P, R, umax, C
+        Terminal weight (n, n), input weights (m,), bounds (m,) and output map (p, n).
+    iterations, tol
+        At most ``iterations`` backward passes; stop when no input moved by more than ``tol``.
+    step
+        The model's step to roll out with, if not ``model.step`` (e.g. a faster one, same map).
+    """
+    step = model.step if step is None else step
+    R, umax = np.asarray(R, float).reshape(-1), np.asarray(umax, float).reshape(-1)
+    u = np.clip(np.asarray(u_init, float), -umax, umax)
+    z = np.empty((len(u) + 1, len(z0)))
+    z[0] = z0
+    for t in range(len(u)):
+        z[t + 1] = step(z[t], u[t])
+    J = cost(z, u)
+    done = 0
+    for done in range(1, iterations + 1):
+        As, Bs, _ = model.linearise(z[:-1], u)
+        Ws, qs = stage(z[:-1])
+        k, K = _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg)
+        for a in steps:
+            u_new = np.empty_like(u)
+            z_new = np.empty_like(z)
+            z_new[0] = z[0]
+            for t in range(len(u)):
+                u_new[t] = np.minimum(np.maximum(u[t] + a * k[t] + K[t] @ (z_new[t] - z[t]), -umax), umax)
+                z_new[t + 1] = step(z_new[t], u_new[t])
+            J_new = cost(z_new, u_new)
+            if J_new < J:
+                break
+        else:  # no step lowers the cost: a (local) optimum
+            return Plan(u, z, J, done, True)
+        moved = float(np.max(np.abs(u_new - u)))
+        u, z, J = u_new, z_new, J_new
+        if moved <= tol:
+            return Plan(u, z, J, done, True)
+    return Plan(u, z, J, done, False)
