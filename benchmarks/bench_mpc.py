@@ -5,8 +5,10 @@
 For each MPC controller: the median and 95th-percentile time of one ``act`` call,
 the share spent inside the QP solver (the solver's own solve time) against the
 controller's own work (lifting, linearising or local fits, condensing), and a game's
-wall time. ``dkrc-mpc`` and ``dkrc-local-mpc`` are timed twice: on the fast path (OSQP
-called directly) and with the same QP in cvxpy (Clarabel), the reference formulation.
+wall time. ``dkrc-mpc`` plans by iterative LQR (its "solver" is the planner); its model is timed
+again with one QP per step (the real-time iteration, ``planner="rti"``). That QP and
+``dkrc-local-mpc``'s are timed twice: on the fast path (OSQP called directly) and in cvxpy
+(Clarabel), the reference formulation.
 """
 
 from __future__ import annotations
@@ -24,20 +26,21 @@ from dkrc_lib.evaluate import rollouts
 
 MPC_CONTROLLERS = ["dkrc-faithful-mpc", "dkrc-state-kept-mpc", "dkrc-mpc", "dkrc-linear-mpc", "dkrc-local-mpc",
                    "el-mpc"]
-TWO_BACKENDS = ("dkrc-mpc", "dkrc-local-mpc")
+ONE_QP = ("dkrc-mpc", "dkrc-local-mpc")
+"""Controllers timed again with one QP per step on both backends (dkrc-mpc: its model, planner "rti")."""
 
 
-def _with_backend(c, backend: str):
-    """The same controller with its QP solved by ``backend``."""
+def _one_qp(c, backend: str):
+    """The same model planned with one QP per step, solved by ``backend``."""
     if isinstance(c, policies.BilinearMPC):
-        return policies.BilinearMPC(c.model, c.horizon, c.cost, backend=backend)
+        return policies.BilinearMPC(c.model, c.horizon, c.cost, backend=backend, planner="rti")
     return policies.LocalMPC(c.local, c.horizon, c.cost, backend=backend)
 
 
-def bench(name: str, profile: str, games: int, backend: str = "osqp") -> dict:
+def bench(name: str, profile: str, games: int, backend: str | None = None) -> dict:
     c = registry.load(name, profile, 0)
-    if backend != "osqp":
-        c = _with_backend(c, backend)
+    if backend is not None:
+        c = _one_qp(c, backend)
     per_step, solver, walls = [], [], []
     for seed in rollouts.random_starts(games, rollouts.EVAL_SEED):
         c.reset()
@@ -49,7 +52,7 @@ def bench(name: str, profile: str, games: int, backend: str = "osqp") -> dict:
     act = np.concatenate(per_step) * 1e3
     sol = np.concatenate(solver) * 1e3
     return {
-        "controller": name, "backend": backend, "horizon": c.mpc.horizon, "steps": int(act.size),
+        "controller": name, "backend": backend or "own", "horizon": c.mpc.horizon, "steps": int(act.size),
         "median_ms": float(np.median(act)), "p95_ms": float(np.percentile(act, 95)),
         "solver_median_ms": float(np.median(sol)), "outside_solver_median_ms": float(np.median(act - sol)),
         "game_wall_s": float(np.median(walls)),
@@ -65,7 +68,8 @@ def main() -> None:
     if args.games < 1:
         parser.error("--games must be positive")
     rows = [bench(n, args.profile, args.games) for n in MPC_CONTROLLERS]
-    rows += [bench(n, args.profile, args.games, "cvxpy") for n in TWO_BACKENDS]
+    rows += [bench(n, args.profile, args.games, b) for n in ONE_QP for b in ("osqp", "cvxpy")
+             if not (n == "dkrc-local-mpc" and b == "osqp")]  # dkrc-local-mpc's own QP is the osqp one
     if args.json:
         print(json.dumps(rows, indent=2))
         return
