@@ -115,8 +115,9 @@ class BilinearMPC(Policy):
     ``planner = "ilqr"``: the same cost minimised on the bilinear model itself by iterative LQR
     (:func:`~dkrc_lib.control.ilqr.ilqr`), warm-started from the shifted plan, at most
     ``iterations`` iterations per step (``first_iterations`` at a game's start) until no torque moves
-    by more than ``tol``. With ``directions``, a game's first plan is made from zero torque and
-    from full torque either way, and the cheapest is kept (the swing-up can go either way).
+    by more than ``tol``. With ``directions``, a game's first plan is made from several guesses
+    (:meth:`first_guesses`: full torque one way then the other, zero torque, the model's LQR), each
+    iterated ``iterations`` times; the cheapest is refined and kept (the swing-up can go either way).
 
     The model is never refitted. Any model with the bilinear model's interface can be planned on
     (e.g. :class:`~dkrc_lib.control.local.ExactPendulum`, the true dynamics).
