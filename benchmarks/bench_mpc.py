@@ -26,8 +26,9 @@ from dkrc_lib.evaluate import rollouts
 
 MPC_CONTROLLERS = ["dkrc-faithful-mpc", "dkrc-state-kept-mpc", "dkrc-mpc", "dkrc-linear-mpc", "dkrc-local-mpc",
                    "el-mpc"]
-ONE_QP = ("dkrc-mpc", "dkrc-local-mpc")
-"""Controllers timed again with one QP per step on both backends (dkrc-mpc: its model, planner "rti")."""
+ONE_QP = (("dkrc-mpc", "osqp"), ("dkrc-mpc", "cvxpy"), ("dkrc-local-mpc", "cvxpy"))
+"""Controllers timed again with one QP per step, and its backend (dkrc-mpc: its model, planner "rti";
+dkrc-local-mpc's own QP is the OSQP one, timed above)."""
 
 
 def _one_qp(c, backend: str):
@@ -68,8 +69,7 @@ def main() -> None:
     if args.games < 1:
         parser.error("--games must be positive")
     rows = [bench(n, args.profile, args.games) for n in MPC_CONTROLLERS]
-    rows += [bench(n, args.profile, args.games, b) for n in ONE_QP for b in ("osqp", "cvxpy")
-             if not (n == "dkrc-local-mpc" and b == "osqp")]  # dkrc-local-mpc's own QP is the osqp one
+    rows += [bench(n, args.profile, args.games, b) for n, b in ONE_QP]
     if args.json:
         print(json.dumps(rows, indent=2))
         return

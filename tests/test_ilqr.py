@@ -54,7 +54,7 @@ def test_bounds_are_kept_and_the_bounded_plan_is_the_qps():
                      tol=1e-8)
     bounded.solve(z0)
     assert np.max(np.abs(plan.u)) <= 0.5
-    assert cost(plan.z, plan.u) == pytest.approx(cost(ilqr.rollout(model, z0, bounded.plan_u), bounded.plan_u),
+    assert cost(plan.z, plan.u) == pytest.approx(cost(ilqr.rollout(model.step, z0, bounded.plan_u), bounded.plan_u),
                                                  rel=1e-3)
 
 

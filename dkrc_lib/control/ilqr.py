@@ -44,12 +44,12 @@ class Plan:
     """The last iteration moved no input by more than ``tol`` (or could not lower the cost)."""
 
 
-def rollout(model, z0, us) -> np.ndarray:
-    """The model's states (H+1, n) from ``z0`` under the inputs ``us`` (H, m)."""
+def rollout(step, z0, us) -> np.ndarray:
+    """The states (H+1, n) from ``z0`` under the inputs ``us`` (H, m) of a model's ``step(z, u)``."""
     z = np.empty((len(us) + 1, len(z0)))
     z[0] = z0
     for t, u in enumerate(us):
-        z[t + 1] = model.step(z[t], u)
+        z[t + 1] = step(z[t], u)
     return z
 
 
@@ -65,10 +65,10 @@ def _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg):
     lx[0], lxx[0] = 0.0, 0.0
     Vx = 2.0 * P @ z[H]
     Vxx = 2.0 * P
-    k = np.zeros((H, m))
-    K = np.zeros((H, m, n))
     if m == 1:
         return _backward_one(As, Bs[:, :, 0], lx, lxx, Vx, Vxx, u[:, 0], 2.0 * R[0] + reg, R[0], umax[0])
+    k = np.zeros((H, m))
+    K = np.zeros((H, m, n))
     Ruu = 2.0 * np.diag(R) + reg * np.eye(m)
     for t in range(H - 1, -1, -1):
         A, B = As[t], Bs[t]
@@ -143,10 +143,7 @@ def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, to
     step = model.step if step is None else step
     R, umax = np.asarray(R, float).reshape(-1), np.asarray(umax, float).reshape(-1)
     u = np.clip(np.asarray(u_init, float), -umax, umax)
-    z = np.empty((len(u) + 1, len(z0)))
-    z[0] = z0
-    for t in range(len(u)):
-        z[t + 1] = step(z[t], u[t])
+    z = rollout(step, z0, u)
     J = cost(z, u)
     done = 0
     for done in range(1, iterations + 1):

@@ -33,6 +33,7 @@ from ..config import check_int, check_positive
 from ..envs import GOAL_OBS
 from ..envs import OBS_SCALE, obs_to_state, pendulum_step, state_to_obs, unit_circle
 from ..learn.transitions import Transitions
+from .ilqr import rollout as step_rollout
 
 __all__ = ["LocalModel", "TrueLocalModel", "ExactPendulum", "local_dkrc_data", "dkrc_local_mpc", "dkrc_local_controller"]
 
@@ -154,10 +155,7 @@ class ExactPendulum:
         A, B = self.linearise(np.zeros((1, 3)), np.zeros((1, 1)))[:2]
         self.A, self.B = A[0], B[0]
 
-    @staticmethod
-    def _f(x, u):
-        th, thd = obs_to_state(x)
-        return state_to_obs(*pendulum_step(th, thd, u))
+    _f = staticmethod(TrueLocalModel._f)  # Gymnasium's update in observation coordinates
 
     def lift_obs(self, obs) -> np.ndarray:
         return unit_circle(np.asarray(obs, dtype=float)) - GOAL_OBS
@@ -169,10 +167,7 @@ class ExactPendulum:
         return self._f(np.asarray(z) + GOAL_OBS, np.asarray(u, dtype=float).reshape(-1)[0]) - GOAL_OBS
 
     def rollout(self, z0, us) -> np.ndarray:
-        zs = [np.asarray(z0, dtype=float)]
-        for u in np.asarray(us, dtype=float).reshape(-1, 1):
-            zs.append(self.step(zs[-1], u))
-        return np.array(zs)
+        return step_rollout(self.step, np.asarray(z0, dtype=float), np.asarray(us, dtype=float).reshape(-1, 1))
 
     def linearise(self, z_bar, u_bar):
         """``(As (h, 3, 3), Bs (h, 3, 1), cs (h, 3))`` with ``e' ~= A_k e + B_k u + c_k`` near each point."""
