@@ -98,3 +98,40 @@ def test_the_exact_pendulum_model_steps_as_the_environment():
         obs, *_ = env.step(np.array([u], np.float32))
         z = model.step(z, [u])
         np.testing.assert_allclose(model.state_of(z), obs, atol=1e-5)
+
+
+class _Bilinear:
+    """z' = A z + u (N z + b), one input; ``compiled=False`` hides N, so ilqr takes the plain path."""
+
+    def __init__(self, rng, n=6, compiled=True):
+        self.A = np.eye(n) + 0.05 * rng.standard_normal((n, n))
+        self.B = 0.1 * rng.standard_normal((n, 1))
+        N = 0.05 * rng.standard_normal((1, n, n))
+        if compiled:
+            self.N = N
+        self._N = N
+
+    def step(self, z, u):
+        return self.A @ z + u[0] * (self._N[0] @ z + self.B[:, 0])
+
+    def linearise(self, z, u):
+        As = self.A[None] + u[:, 0, None, None] * self._N[0][None]
+        Bs = self.B[None] + (z @ self._N[0].T)[:, :, None]
+        return As, Bs, -(Bs - self.B[None])[:, :, 0] * u
+
+
+def test_the_compiled_passes_of_a_bilinear_model_give_the_plain_passes_plan():
+    n, H = 6, 25
+    Q, P, R = np.eye(n), 2 * np.eye(n), np.array([0.05])
+    stage = lambda z: (np.repeat(Q[None], len(z), 0), np.zeros((len(z), n)))  # noqa: E731
+
+    def cost(z, u):
+        return float(np.einsum("hi,hi->", z[1:H], z[1:H]) + z[H] @ P @ z[H] + np.sum(R * u**2))
+
+    z0 = np.linspace(-1.0, 1.0, n)
+    plans = [ilqr.ilqr(_Bilinear(np.random.default_rng(3), n, compiled), z0, np.zeros((H, 1)), cost, stage, P, R,
+                       [0.5], np.eye(n), iterations=20, tol=1e-9) for compiled in (True, False)]
+    assert plans[0].iterations == plans[1].iterations > 1
+    np.testing.assert_allclose(plans[0].u, plans[1].u, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(plans[0].z, plans[1].z, rtol=0, atol=1e-10)
+    assert np.max(np.abs(plans[0].u)) == pytest.approx(0.5)  # the bound is reached and kept

@@ -17,6 +17,12 @@ bounds clamp are held there (their feedback gain is zeroed, as in box-constraine
 
 On a linear model with a quadratic cost and inactive bounds the first iteration is the exact
 LQ solution (the finite-horizon LQR), and the second finds nothing to improve.
+
+For one input the backward pass, and for a one-input bilinear model
+``z' = A z + u (N z + b)`` (:class:`~dkrc_lib.learn.bilinear.BilinearModel`) the rollouts, are
+compiled by numba (``cache=True``: the first use on a machine compiles them, in a few seconds):
+the same operations as the plain passes, without numpy's cost per call on 30 small products per
+pass, which made a control step of ``dkrc-mpc`` take about 4 ms instead of 1.
 """
 
 from __future__ import annotations
@@ -24,6 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 __all__ = ["Plan", "ilqr", "rollout"]
 
@@ -66,7 +73,8 @@ def _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg):
     Vx = 2.0 * P @ z[H]
     Vxx = 2.0 * P
     if m == 1:
-        return _backward_one(As, Bs[:, :, 0], lx, lxx, Vx, Vxx, u[:, 0], 2.0 * R[0] + reg, R[0], umax[0])
+        return _backward_one(np.ascontiguousarray(As), np.ascontiguousarray(Bs[:, :, 0]), lx, lxx, Vx, Vxx,
+                             np.ascontiguousarray(u[:, 0]), float(2.0 * R[0] + reg), float(R[0]), float(umax[0]))
     k = np.zeros((H, m))
     K = np.zeros((H, m, n))
     Ruu = 2.0 * np.diag(R) + reg * np.eye(m)
@@ -93,30 +101,71 @@ def _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg):
     return k, K
 
 
-def _backward_one(As, bs, lx, lxx, Vx, Vxx, u, ruu, r, umax):
-    """:func:`_backward` for one input (scalars where the general pass has 1 x 1 matrices)."""
+@njit(cache=True)
+def _backward_one(As, bs, lx, lxx, Vx, Vxx, u, ruu, r, umax):  # pragma: no cover - compiled
+    """:func:`_backward` for one input (scalars where the general pass has 1 x 1 matrices), compiled:
+    the same operations as the general pass, without numpy's cost per call on 30 small products."""
     H, n = bs.shape
     k = np.zeros((H, 1))
     K = np.zeros((H, 1, n))
-    outer = np.outer
+    Vx, Vxx = Vx.copy(), Vxx.copy()
     for t in range(H - 1, -1, -1):
         A, b = As[t], bs[t]
         Vb = Vxx @ b
         Qx = lx[t] + Vx @ A
-        Qu = 2.0 * r * u[t] + float(Vx @ b)
+        Qu = 2.0 * r * u[t] + Vx @ b
         Qxx = lxx[t] + A.T @ (Vxx @ A)
-        Quu = ruu + float(b @ Vb)
+        Quu = ruu + b @ Vb
         Qux = Vb @ A
         target = u[t] - Qu / Quu
         if abs(target) > umax:  # hold a clamped input at its bound, without feedback
-            kt, Kt = (umax if target > 0 else -umax) - u[t], np.zeros(n)
+            kt = (umax if target > 0 else -umax) - u[t]
+            Kt = np.zeros(n)
         else:
             kt, Kt = -Qu / Quu, -Qux / Quu
-        k[t, 0], K[t, 0] = kt, Kt
+        k[t, 0] = kt
+        K[t, 0] = Kt
         Vx = Qx + Kt * (Quu * kt + Qu) + Qux * kt
-        KQ = outer(Kt, Qux)
-        Vxx = Qxx + Quu * outer(Kt, Kt) + KQ + KQ.T
+        KQ = np.outer(Kt, Qux)
+        Vxx = Qxx + Quu * np.outer(Kt, Kt) + KQ + KQ.T
     return k, K
+
+
+@njit(cache=True)
+def _feedback_bilinear(A, b, N, z, u, k, K, a, umax):  # pragma: no cover - compiled
+    """The forward pass on a one-input bilinear model ``z' = A z + u (N z + b)``: inputs
+    ``clip(u_t + a k_t + K_t (z_new_t - z_t))`` and the states they give, compiled."""
+    H = u.shape[0]
+    u_new = np.empty_like(u)
+    z_new = np.empty_like(z)
+    z_new[0] = z[0]
+    for t in range(H):
+        v = u[t, 0] + a * k[t, 0] + K[t, 0] @ (z_new[t] - z[t])
+        v = min(max(v, -umax), umax)
+        u_new[t, 0] = v
+        z_new[t + 1] = A @ z_new[t] + v * (N @ z_new[t] + b)
+    return u_new, z_new
+
+
+@njit(cache=True)
+def _rollout_bilinear(A, b, N, z0, u):  # pragma: no cover - compiled
+    """:func:`rollout` of a one-input bilinear model, compiled."""
+    z = np.empty((u.shape[0] + 1, z0.shape[0]))
+    z[0] = z0
+    for t in range(u.shape[0]):
+        z[t + 1] = A @ z[t] + u[t, 0] * (N @ z[t] + b)
+    return z
+
+
+def _feedback(step, z, u, k, K, a, umax):
+    """The forward pass of any model's ``step``: as :func:`_feedback_bilinear`."""
+    u_new = np.empty_like(u)
+    z_new = np.empty_like(z)
+    z_new[0] = z[0]
+    for t in range(len(u)):
+        u_new[t] = np.minimum(np.maximum(u[t] + a * k[t] + K[t] @ (z_new[t] - z[t]), -umax), umax)
+        z_new[t + 1] = step(z_new[t], u_new[t])
+    return u_new, z_new
 
 
 def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, tol: float = 1e-3,
@@ -141,9 +190,14 @@ def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, to
         The model's step to roll out with, if not ``model.step`` (e.g. a faster one, same map).
     """
     step = model.step if step is None else step
+    N = getattr(model, "N", None)
+    bilinear = None  # a one-input bilinear model: the compiled forward pass
+    if N is not None and np.shape(N)[0] == 1 and np.shape(model.B)[1] == 1:
+        bilinear = (np.ascontiguousarray(model.A, float), np.ascontiguousarray(model.B[:, 0], float),
+                    np.ascontiguousarray(N[0], float))
     R, umax = np.asarray(R, float).reshape(-1), np.asarray(umax, float).reshape(-1)
     u = np.clip(np.asarray(u_init, float), -umax, umax)
-    z = rollout(step, z0, u)
+    z = rollout(step, z0, u) if bilinear is None else _rollout_bilinear(*bilinear, np.asarray(z0, float), u)
     J = cost(z, u)
     done = 0
     for done in range(1, iterations + 1):
@@ -151,12 +205,10 @@ def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, to
         Ws, qs = stage(z[:-1])
         k, K = _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg)
         for a in steps:
-            u_new = np.empty_like(u)
-            z_new = np.empty_like(z)
-            z_new[0] = z[0]
-            for t in range(len(u)):
-                u_new[t] = np.minimum(np.maximum(u[t] + a * k[t] + K[t] @ (z_new[t] - z[t]), -umax), umax)
-                z_new[t + 1] = step(z_new[t], u_new[t])
+            if bilinear is None:
+                u_new, z_new = _feedback(step, z, u, k, K, a, umax)
+            else:
+                u_new, z_new = _feedback_bilinear(*bilinear, z, u, k, K, float(a), float(umax[0]))
             J_new = cost(z_new, u_new)
             if J_new < J:
                 break
