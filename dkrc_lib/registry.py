@@ -105,12 +105,12 @@ CONTROLLERS: dict[str, Spec] = {
                      ("steps", "reading"), "reference"),
     "lander-dkrc-faithful-mpc": Spec(
         "Lunar Lander: the paper's DKRC (raw observations and actions), MPC on its lifted linear model", "lander",
-        f"{_LANDER}:LanderLiftedMPC", "lander-dkrc-faithful", seeds="lander"),
+        f"{_LANDER}:lander_faithful_mpc", "lander-dkrc-faithful", seeds="lander"),
     "lander-dkrc-mpc": Spec(
         "Lunar Lander: bilinear lifted model of the flight, LTV MPC in engine powers, engines off on touchdown",
-        "lander", f"{_LANDER}:LanderBilinearMPC", "lander-bilinear", seeds="lander"),
+        "lander", f"{_LANDER}:lander_dkrc_mpc", "lander-bilinear", seeds="lander"),
     "lander-dkrc-linear-mpc": Spec("Lunar Lander: lander-dkrc-mpc with a linear lifted model (its ablation)",
-                                   "lander", f"{_LANDER}:LanderBilinearMPC", "lander-linear", seeds="lander"),
+                                   "lander", f"{_LANDER}:lander_dkrc_mpc", "lander-linear", seeds="lander"),
     "lander-heuristic": Spec("Lunar Lander: Gymnasium's own heuristic (no learning)", "lander",
                              f"{_LANDER}:heuristic_lander"),
     "lander-ddpg": Spec("Lunar Lander: DDPG with the paper's hyperparameters (the paper's DDPG table)", "lander",

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from dkrc_lib import envs, registry, trained
-from dkrc_lib.control import lander
+from dkrc_lib.control import lander, task
 from dkrc_lib.learn import dkrc
 from dkrc_lib.learn.transitions import Transitions, collect_lander_transitions, lander_windows
 
@@ -208,7 +208,7 @@ def test_dkrc_mpc_plans_start_at_the_measured_state(tiny_lander):
     c = registry.load("lander-dkrc-mpc", "tiny", 0)
     g = envs.play(c, seed=2, max_steps=40, record_plans=True)
     gaps = lander.plan_gaps(g)
-    assert gaps.shape[1] == lander.LANDER_HORIZON + 1
+    assert gaps.shape[1] == task.LANDER_FLIGHT.horizon + 1
     np.testing.assert_allclose(gaps[:, 0], 0.0, atol=1e-9)
     res = lander.evaluate_lander(c, 2, seed=0)
     assert set(res) >= {"returns", "landed", "mean", "ci95", "landed_rate", "mean_fuel", "median_ms"}

@@ -19,6 +19,7 @@ class IdentityLiftModel:
 
     def __init__(self, A=A3, B=B3):
         self.A, self.B, self.C_z = A, B, np.eye(3)
+        self.d, self.m = 3, B.shape[1]
         self.n_samples, self.train_seconds = 123, 4.5
 
     @staticmethod

@@ -5,14 +5,16 @@ Every policy here has ``reset()`` and ``act(obs)``: ``obs`` is Gymnasium's 8 obs
 shape is refused with a ``ValueError``. Like the pendulum's policies (:mod:`.policies`), each has
 ``name``, ``train_samples`` and ``train_seconds``.
 
-==================  ===============================================================================
-policy              acts by
-==================  ===============================================================================
-HeuristicLander     Gymnasium's own ``heuristic`` (a hand-tuned PD law), unchanged
-LanderLiftedMPC     the paper's DKRC: MPC on the lifted linear model z' = A z + B u, cost on C_z z
-LanderBilinearMPC   MPC on a bilinear lifted model of the flight, linearised along the previous
-                    plan (LTV MPC), planned in engine powers; engines off on touchdown
-==================  ===============================================================================
+======================  ===========================================================================
+controller              acts by
+======================  ===========================================================================
+HeuristicLander         Gymnasium's own ``heuristic`` (a hand-tuned PD law), unchanged
+lander_faithful_mpc     the paper's DKRC: :class:`~dkrc_lib.control.policies.LiftedMPC` on the
+                        lifted linear model z' = A z + B u in the paper's coding (task ``LANDER``)
+lander_dkrc_mpc         :class:`~dkrc_lib.control.policies.BilinearMPC` on a bilinear lifted model
+                        of the flight, planned in engine powers; engines off on touchdown (task
+                        ``LANDER_FLIGHT``)
+======================  ===========================================================================
 """
 
 from __future__ import annotations
@@ -20,33 +22,22 @@ from __future__ import annotations
 import numpy as np
 
 from ..config import check_int
-from ..envs import actions_from_inputs, check_lander_obs, flight_obs, make_lander, play
+from ..envs import check_lander_obs, make_lander, play
 from ..evaluate.metrics import mean_ci
 from ..evaluate.rollouts import EVAL_SEED, random_starts
-from .mpc import MPC
+from .policies import BilinearMPC, LiftedMPC
 from .policy import Policy
+from .task import LANDER, LANDER_FLIGHT
 
 __all__ = [
-    "LANDER_HORIZON",
-    "LANDER_Q",
-    "LANDER_R",
     "HeuristicLander",
-    "LanderLiftedMPC",
-    "LanderBilinearMPC",
+    "lander_faithful_mpc",
+    "lander_dkrc_mpc",
     "evaluate_lander",
     "lander_games",
     "prediction_error",
     "plan_gaps",
 ]
-
-LANDER_HORIZON = 30
-"""Planning steps of the lander's MPCs (0.6 s)."""
-LANDER_Q = np.diag([5.0, 1.0, 1.0, 1.0, 1.0, 0.1])
-"""Stage weights on the flight coordinates' distance to the goal (x, y, vx, vy, angle, angular
-velocity): the pad's centre at rest. Chosen on the development games (seeds 0 and 1)."""
-LANDER_R = np.array([0.1, 0.1])
-"""Input weights (main, side)."""
-
 
 class _Continuous:
     """What Gymnasium's ``heuristic(env, s)`` reads of its environment: ``env.unwrapped.continuous``."""
@@ -66,91 +57,21 @@ class HeuristicLander(Policy):
         return np.asarray(heuristic(_Continuous, np.asarray(obs)), dtype=np.float32)  # in the obs's own dtype
 
 
-class LanderLiftedMPC(Policy):
-    """The paper's DKRC on the lander: MPC on a DKRC model's lifted linear model (raw observations and
-    actions), cost ``(C_z z)^T Q (C_z z) + u^T R u`` towards "on the pad at rest" (legs down), |u| <= 1."""
-
-    def __init__(self, model, horizon: int = LANDER_HORIZON):
-        if model.d != 8 or model.m != 2:
-            raise ValueError(f"LanderLiftedMPC needs a model of 8 observations and 2 inputs, got {model.d}, {model.m}")
-        self.model = model
-        Q = np.zeros((8, 8))
-        Q[:6, :6] = LANDER_Q
-        self.mpc = MPC(model.A, model.B, model.C_z, Q, LANDER_R, check_int("horizon", horizon), umax=1.0)
-        self.train_samples, self.train_seconds = model.n_samples, model.train_seconds
-
-    def reset(self):
-        self.mpc.reset()
-
-    def act(self, obs):
-        u = self.mpc.solve(self.model.lift_obs(check_lander_obs(obs)))
-        return np.clip(u, -1.0, 1.0).astype(np.float32)
-
-    def planned_obs(self) -> np.ndarray | None:
-        """The current plan in observation space through the decoder ((H+1, 6): the flight coordinates)."""
-        if self.mpc.plan_z is None:
-            return None
-        return self.model.decode(self.mpc.plan_z)[:, :6]
+def lander_faithful_mpc(model, horizon: int | None = None) -> LiftedMPC:
+    """``lander-dkrc-faithful-mpc``: the paper's DKRC on the lander, MPC on a DKRC model's lifted linear
+    model in the paper's coding (raw observations and actions), cost towards "on the pad at rest"."""
+    return LiftedMPC(model, horizon, task=LANDER)
 
 
-class LanderBilinearMPC(Policy):
-    """MPC on one bilinear lifted model of the flight (:class:`~dkrc_lib.learn.bilinear.BilinearModel`
-    on :func:`~dkrc_lib.envs.flight_obs`, inputs :func:`~dkrc_lib.envs.model_inputs`).
+def lander_dkrc_mpc(model, horizon: int | None = None, override: bool = True) -> BilinearMPC:
+    """``lander-dkrc-mpc`` (and ``lander-dkrc-linear-mpc``): MPC on a bilinear lifted model of the flight
+    (:class:`~dkrc_lib.learn.bilinear.BilinearModel` on :func:`~dkrc_lib.envs.flight_obs`, inputs
+    :func:`~dkrc_lib.envs.model_inputs`), one QP per step along the previous plan, engines off on
+    touchdown (the task ``LANDER_FLIGHT``; ``override=False`` is the rule's ablation).
 
-    At each step the previous plan's inputs, shifted by one step, are rolled out with the model from
-    z(x); the model linearised along that rollout is the time-varying affine model of one convex QP
-    (as the pendulum's :class:`~dkrc_lib.control.policies.BilinearMPC`). The cost is quadratic in the
-    distance to the pad's centre at rest (:data:`LANDER_Q`, :data:`LANDER_R`); the terminal weight is
-    twice the stage weight (the constant coordinate of the lift makes the Riccati equation singular).
-    The planned engine powers are realised by :func:`~dkrc_lib.envs.actions_from_inputs`.
-
-    Parameters
-    ----------
-    touchdown
-        With both legs on the ground, cut the engines (``[-1, 0]``): the model knows only the flight
-        (its data leave out ground contact), so on the ground it would keep hovering and the lander
-        would never come to rest. The one hand-written rule; ``False`` is its ablation. (Cutting
-        them on the first leg's contact, or cutting only the side engines, landed fewer of the
-        development games.)
-    """
-
-    def __init__(self, model, horizon: int = LANDER_HORIZON, touchdown: bool = True, Q=LANDER_Q, R=LANDER_R):
-        if model.d != 7 or model.m != 2:
-            raise ValueError(f"LanderBilinearMPC needs a flight model of 7 coordinates and 2 inputs, got {model.d}, {model.m}")
-        self.model = model
-        self.horizon = check_int("horizon", horizon)
-        self.touchdown = bool(touchdown)
-        Qf = np.zeros((7, 7))
-        Qf[:6, :6] = Q
-        self.mpc = MPC(model.A, model.B, model.C_z, Qf, R, self.horizon, umax=1.0, terminal="double")
-        self.train_samples, self.train_seconds = model.n_samples, model.train_seconds
-
-    def reset(self):
-        self.mpc.reset()
-        self._z0 = None
-
-    def nominal_inputs(self) -> np.ndarray:
-        """The inputs (H, 2) the next QP linearises along: the previous plan shifted, or zeros (half
-        main power, no side engine) at a game's start."""
-        shifted = self.mpc.shifted_plan()
-        return np.zeros((self.horizon, 2)) if shifted is None else shifted
-
-    def act(self, obs):
-        obs = check_lander_obs(obs)
-        z0 = self._z0 = self.model.lift_obs(flight_obs(obs))
-        u_bar = self.nominal_inputs()
-        z_bar = self.model.rollout(z0, u_bar[:-1])
-        As, Bs, cs = self.model.linearise(z_bar, u_bar)
-        u = self.mpc.solve_ltv(z0, As, Bs, cs)
-        if self.touchdown and obs[6] > 0.5 and obs[7] > 0.5:
-            return np.array([-1.0, 0.0], dtype=np.float32)
-        return actions_from_inputs(u)
-
-    def planned_obs(self) -> np.ndarray | None:
-        """The bilinear model's prediction under the planned inputs, in the flight coordinates ((H+1, 6))."""
-        if self.mpc.plan_z is None or self._z0 is None:
-            return None
-        return self.model.state_of(self.model.rollout(self._z0, self.mpc.plan_u))[:, :6]
+    The terminal weight is twice the stage weight: the constant coordinate of the lift makes the
+    Riccati equation singular."""
+    return BilinearMPC(model, horizon, task=LANDER_FLIGHT, planner="rti", override=override)
 
 
 def lander_games(controller, seeds, record_plans: bool = False, progress: bool = False) -> list:

@@ -1,16 +1,19 @@
-"""Every controller of the companion as a policy: ``reset()`` at a game's start, ``act(obs)``.
+"""The model-based controllers as policies: ``reset()`` at a game's start, ``act(obs)``.
 
-``obs`` is Gymnasium's observation ``[cos th, sin th, thdot]`` and ``act`` returns the
-torque as a float32 array of shape (1,), within [-2, 2] N m. Each policy also has
+The two lifted MPCs (``LiftedMPC``, ``BilinearMPC``) control either system: a task
+(:mod:`dkrc_lib.control.task`) says what the model's coordinates, cost, bounds and actions are.
+The others are the pendulum's: ``obs`` is Gymnasium's observation ``[cos th, sin th, thdot]`` and
+``act`` returns the torque as a float32 array of shape (1,), within [-2, 2] N m. Each policy also has
 ``name``, ``train_samples`` (environment transitions used to make it) and
 ``train_seconds``. The registry (:mod:`dkrc_lib.registry`) builds them by name.
 
 ============  ==========================================================================
 policy        acts by
 ============  ==========================================================================
-LiftedMPC     MPC on a DKRC model's global lifted model z' = A z + B u, cost on C_z z
+LiftedMPC     MPC on a DKRC model's global lifted model z' = A z + B u, cost on C_z z (either system)
 LiftedLQR     u = -K z(x) with K the LQR of the lifted model
-BilinearMPC   MPC on a bilinear lifted model, linearised along the previous plan (LTV MPC)
+BilinearMPC   MPC on a bilinear lifted model: one QP along the previous plan, or iterative LQR
+              (either system)
 LocalMPC      MPC on local affine models refitted along the previous plan (LTV MPC)
 StateMPC      MPC on a fixed linear model of x - x* in observation coordinates
 AngleLQR      u = -K [theta, thetadot] with a gain from a model in (theta, thetadot)
@@ -25,12 +28,13 @@ from functools import partial
 import numpy as np
 
 from ..config import check_choice, check_int, check_positive
-from ..envs import COST_THETA, COST_THETADOT, GOAL_OBS, MAX_TORQUE, obs_to_state, pendulum_cost, pendulum_step, unit_circle
+from ..envs import GOAL_OBS, MAX_TORQUE, obs_to_state, unit_circle
 from ..models.costs import OBS_Q, TORQUE_R, angle_stage_cost
 from .ilqr import ilqr
 from .lqr import dlqr
 from .mpc import MPC
 from .policy import Policy, check_obs as _obs
+from .task import MPC_HORIZON, PENDULUM, Task
 
 __all__ = [
     "MPC_HORIZON",
@@ -47,30 +51,35 @@ __all__ = [
     "AngleLQR",
 ]
 
-MPC_HORIZON = 30
-"""Planning steps of every MPC here (1.5 s)."""
 _R = float(TORQUE_R[0, 0])
 
 
 class LiftedMPC(Policy):
-    """MPC on a DKRC model's global lifted model: z = z(x), plan with (A, B), cost on C_z z."""
+    """MPC on a DKRC model's global lifted model: z = z(x), plan with (A, B), cost on C_z z.
 
-    def __init__(self, model, horizon: int = MPC_HORIZON):
-        self.model = model
-        self.mpc = MPC(model.A, model.B, model.C_z, OBS_Q, _R, horizon)
+    ``task`` (:mod:`~dkrc_lib.control.task`) says what the model's coordinates, cost, bounds and
+    actions are: the pendulum's by default, the lander's (``LANDER``, the paper's coding) for the
+    lander's faithful DKRC.
+    """
+
+    def __init__(self, model, horizon: int | None = None, task: Task = PENDULUM):
+        task.check_model(model, "LiftedMPC")
+        self.model, self.task = model, task
+        self.mpc = MPC(model.A, model.B, model.C_z, task.Q, task.R, task.horizon if horizon is None else horizon,
+                       umax=task.umax, terminal=task.terminal)
         self.train_samples, self.train_seconds = model.n_samples, model.train_seconds
 
     def reset(self):
         self.mpc.reset()
 
     def act(self, obs):
-        return self.mpc.solve(self.model.lift_obs(self.read(obs))).astype(np.float32)
+        return self.task.action(self.mpc.solve(self.model.lift_obs(self.task.read(obs, self.reading))))
 
     def planned_obs(self) -> np.ndarray | None:
-        """The current plan in observation space, through the decoder ((H+1, 3))."""
+        """The current plan in observation space, through the decoder ((H+1, shown))."""
         if self.mpc.plan_z is None:
             return None
-        return self.model.decode(self.mpc.plan_z)
+        return self.model.decode(self.mpc.plan_z)[:, :self.task.shown]
 
 
 class LiftedLQR(Policy):
@@ -108,15 +117,15 @@ class BilinearMPC(Policy):
 
     ``planner = "rti"``: at each step the previous plan's inputs, shifted by one step (the last one
     repeated), are rolled out with the model from z(x); the bilinear model linearised along that
-    rollout (:meth:`~dkrc_lib.learn.bilinear.BilinearModel.linearise`) is the time-varying affine
-    model of one convex QP (a real-time iteration). The first step of a game linearises along zero
-    torque.
+    rollout (:meth:`~dkrc_lib.learn.bilinear.BilinearModel.linearise_along`) is the time-varying
+    affine model of one convex QP (a real-time iteration). The first step of a game linearises
+    along zero inputs.
 
     ``planner = "ilqr"``: the same cost minimised on the bilinear model itself by iterative LQR
     (:func:`~dkrc_lib.control.ilqr.ilqr`), warm-started from the shifted plan, at most
-    ``iterations`` iterations per step (``first_iterations`` at a game's start) until no torque moves
+    ``iterations`` iterations per step (``first_iterations`` at a game's start) until no input moves
     by more than ``tol``. With ``directions``, a game's first plan is made from several guesses
-    (:meth:`first_guesses`: full torque one way then the other, zero torque, the model's LQR), each
+    (:meth:`first_guesses`: full input one way then the other, zero, the model's LQR), each
     iterated ``iterations`` times; the cheapest is refined and kept (the swing-up can go either way).
 
     The model is never refitted. Any model with the bilinear model's interface can be planned on
@@ -124,34 +133,42 @@ class BilinearMPC(Policy):
 
     Parameters
     ----------
+    task
+        The system (:mod:`~dkrc_lib.control.task`): the pendulum's by default, ``LANDER_FLIGHT`` for
+        the lander (its flight coordinates and engine powers).
     cost
-        ``"angle"``: the environment's angle cost made quadratic around the rollout
-        (:func:`~dkrc_lib.models.costs.angle_stage_cost`); ``"obs"``: the quadratic
-        cost on x - x* (``OBS_Q``). The terminal weight is the LQR value of the lifted
-        model at the top in both cases.
+        One of the task's stage costs (its first by default). The pendulum's ``"angle"``: the
+        environment's angle cost made quadratic around the rollout
+        (:func:`~dkrc_lib.models.costs.angle_stage_cost`); ``"obs"``: the quadratic cost on
+        x - x* (the task's ``Q``). The terminal weight is the task's: the pendulum's is the LQR
+        value of the lifted model at the top.
+    override
+        Apply the task's hand rule where it has one (the lander's engines cut on touchdown);
+        ``False`` is its ablation.
     """
 
-    def __init__(self, model, horizon: int = MPC_HORIZON, cost: str = "angle", backend: str = "osqp",
+    def __init__(self, model, horizon: int | None = None, cost: str | None = None, backend: str = "osqp",
                  planner: str = "rti", iterations: int = 3, first_iterations: int = 30, tol: float = 1e-3,
-                 directions: bool = False):
-        self.cost = check_choice("cost", cost, ("obs", "angle"))
+                 directions: bool = False, task: Task = PENDULUM, override: bool = True):
+        self.cost = task.check_cost(cost)
         self.planner = check_choice("planner", planner, PLANNERS)
-        if model.d != 3 or model.m != 1:
-            raise ValueError(f"BilinearMPC is the pendulum's: a model of 3 observations and 1 input, got {model.d}, {model.m}")
-        self.model = model
-        self.horizon = check_int("horizon", horizon)
+        task.check_model(model, "BilinearMPC")
+        self.model, self.task = model, task
+        self.horizon = check_int("horizon", task.horizon if horizon is None else horizon)
         self.iterations = check_int("iterations", iterations)
         self.first_iterations = check_int("first_iterations", first_iterations)
         self.tol = check_positive("tol", tol)
         self.directions = bool(directions)
-        self.mpc = MPC(model.A, model.B, model.C_z, OBS_Q, _R, self.horizon, backend=backend)
-        try:  # the model's LQR at the goal: a first plan that holds the top where it can
+        self.override = bool(override)
+        self.mpc = MPC(model.A, model.B, model.C_z, task.Q, task.R, self.horizon, umax=task.umax,
+                       terminal=task.terminal, backend=backend)
+        try:  # the model's LQR at the goal: a first plan that holds the goal where it can
             self._K = dlqr(model.A, model.B, self.mpc.Qz + 1e-8 * np.eye(model.n), np.diag(self.mpc.R))[0]
         except Exception:  # no stabilising solution: no such first plan
             self._K = None
         self.train_samples, self.train_seconds = model.n_samples, model.train_seconds
         self._step = model.step
-        if getattr(model, "N", None) is not None:  # the bilinear step of one input, without einsum
+        if getattr(model, "N", None) is not None and model.m == 1:  # the bilinear step of one input
             A, b, N = model.A, model.B[:, 0], model.N[0]
             self._step = lambda z, u: A @ z + u[0] * (N @ z + b)
         self.reset()
@@ -162,14 +179,14 @@ class BilinearMPC(Policy):
         self.iterations_used: list[int] = []
 
     def first_guesses(self, z0) -> list[np.ndarray]:
-        """The inputs a game's first plan also starts from (with ``directions``): full torque one way
+        """The inputs a game's first plan also starts from (with ``directions``): full input one way
         for ``j`` steps and the other way after, for both signs and ``j`` = 0, H/6, 2H/6 ... (the
         swing-up can go either way, with a pump or without), and the model's LQR rolled out."""
-        H, umax = self.horizon, float(self.mpc.umax[0])
+        H, umax = self.horizon, self.mpc.umax
         out = []
         for j in range(0, H, max(1, H // 6)):
             for sign in (1.0, -1.0):
-                u = np.full((H, 1), -sign * umax)
+                u = np.tile(-sign * umax, (H, 1))
                 u[:j] = sign * umax
                 out.append(u)
         if self._K is not None:
@@ -177,45 +194,42 @@ class BilinearMPC(Policy):
         return out
 
     def _lqr_inputs(self, z0) -> np.ndarray:
-        """The torques (H, 1) of the model's LQR, ``clip(-K z)``, rolled out on the model from z0."""
-        umax, z, us = self.mpc.umax, np.asarray(z0, float), np.empty((self.horizon, 1))
+        """The inputs (H, m) of the model's LQR, ``clip(-K z)``, rolled out on the model from z0."""
+        umax, z, us = self.mpc.umax, np.asarray(z0, float), np.empty((self.horizon, self.mpc.m))
         for t in range(self.horizon):
             us[t] = np.clip(-self._K @ z, -umax, umax)
             z = self._step(z, us[t])
         return us
 
     def nominal_inputs(self) -> np.ndarray:
-        """The inputs (H, 1) the next plan starts from: the previous plan shifted, or zeros."""
+        """The inputs (H, m) the next plan starts from: the previous plan shifted, or zeros."""
         shifted = self.mpc.shifted_plan()
-        return np.zeros((self.horizon, 1)) if shifted is None else shifted
+        return np.zeros((self.horizon, self.mpc.m)) if shifted is None else shifted
 
     def _stage(self, z) -> tuple[np.ndarray, np.ndarray]:
-        if self.cost == "angle":
-            return angle_stage_cost(self.model.state_of(z))
-        return np.repeat(OBS_Q[None], len(z), 0), np.zeros((len(z), 3))
+        return self.task.stage(self.model.state_of(z), self.cost)
 
     def trajectory_cost(self, z, us) -> float:
-        """The cost the planner minimises, of states z (H+1, n) and inputs us (H, 1): the stage cost of
-        steps 1..H-1 (the environment's angle cost, or the quadratic cost on x - x*), the terminal
-        value ``z_H^T P z_H`` and the torque cost."""
-        x = self.model.state_of(z[1:self.horizon])
-        if self.cost == "angle":
-            th, thd = obs_to_state(x)
-            stage = float(np.sum(COST_THETA * th**2 + COST_THETADOT * thd**2))
-        else:
-            e = x - GOAL_OBS
-            stage = float(np.einsum("hi,ij,hj->", e, OBS_Q, e))
+        """The cost the planner minimises, of states z (H+1, n) and inputs us (H, m): the task's stage
+        cost of steps 1..H-1, the terminal value ``z_H^T P z_H`` and the input cost."""
+        stage = self.task.stage_cost(self.model.state_of(z[1:self.horizon]), self.cost)
         return stage + float(z[-1] @ self.mpc.P @ z[-1]) + float(np.sum(self.mpc.R * us**2))
 
     def act(self, obs):
-        z0 = self._z0 = self.model.lift_obs(self.read(obs))
+        z0 = self._z0 = self.model.lift_obs(self.task.read(obs, self.reading))
+        u = self._plan(z0)
+        held = self.task.override(obs) if self.override else None
+        return self.task.action(u) if held is None else held
+
+    def _plan(self, z0) -> np.ndarray:
+        """The first input of the plan from z0."""
         if self.planner == "rti":
             z_bar, As, Bs, cs = self.model.linearise_along(z0, self.nominal_inputs())
             stage = None
-            if self.cost == "angle":
-                stage = angle_stage_cost(self.model.state_of(z_bar))
+            if self.cost != "obs":
+                stage = self._stage(z_bar)
             self.iterations_used.append(1)
-            return self.mpc.solve_ltv(z0, As, Bs, cs, stage).astype(np.float32)
+            return self.mpc.solve_ltv(z0, As, Bs, cs, stage)
         first, started = self.mpc.plan_u is None, time.perf_counter()
         plan = partial(ilqr, self.model, z0, cost=self.trajectory_cost, stage=self._stage, P=self.mpc.P,
                        R=self.mpc.R, umax=self.mpc.umax, C=self.model.C_z, tol=self.tol, step=self._step)
@@ -232,22 +246,22 @@ class BilinearMPC(Policy):
         self.mpc.plan_u, self.mpc.plan_z = best.u, best.z
         self.mpc.solves += 1
         self.mpc.solver_seconds.append(time.perf_counter() - started)  # the planner's own time
-        return best.u[0].astype(np.float32)
+        return best.u[0]
 
     def planned_z(self) -> np.ndarray | None:
-        """The bilinear model's prediction under the planned torques ((H+1, n)); the QP planned
+        """The bilinear model's prediction under the planned inputs ((H+1, n)); the QP planned
         with its linearisation, which agrees to first order."""
         if self.mpc.plan_z is None:
             return None
         return self.model.rollout(self._z0, self.mpc.plan_u)
 
     def planned_obs(self) -> np.ndarray | None:
-        """The current plan in observation space ((H+1, 3)), read off the lifted states."""
+        """The current plan in the coordinates it is drawn in ((H+1, shown)), read off the lifted states."""
         z = self.planned_z()
-        return None if z is None else unit_circle(self.model.state_of(z))
+        return None if z is None else self.task.shown_coordinates(self.model.state_of(z))
 
 
-def dkrc_mpc(model, horizon: int = MPC_HORIZON) -> BilinearMPC:
+def dkrc_mpc(model, horizon: int | None = None) -> BilinearMPC:
     """``dkrc-mpc`` (and ``dkrc-linear-mpc``): MPC on the lifted model by iterative LQR, from both
     directions at a game's start (chosen on the development games, chapter 3)."""
     return BilinearMPC(model, horizon, planner="ilqr", directions=True)
