@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dkrc_lib import envs
-from dkrc_lib.evaluate import analysis
+from dkrc_lib.evaluate import analysis, metrics
 from dkrc_lib.evaluate.rollouts import Trajectory
 from dkrc_lib.learn.transitions import collect_transitions
 
@@ -87,23 +87,26 @@ def _exact_step(x, u):
     return envs.state_to_obs(*envs.pendulum_step(th, thd, np.float32(u)))  # the env computes u's term in float32
 
 
-def test_prediction_errors_of_the_exact_model_are_zero():
+def test_the_prediction_error_of_the_exact_model_is_zero():
     data = collect_transitions(200, 20, seed=0)
-    errs = analysis.prediction_errors(_exact_step, data, [1, 5, 20], n_starts=10)
+    errs = analysis.step_prediction_error(_exact_step, data, [1, 5, 20])
     assert list(errs) == [1, 5, 20] and max(errs.values()) < 1e-12
 
 
-def test_prediction_errors_of_a_biased_model():
+def test_the_prediction_error_of_a_biased_model_and_its_protocol():
     data = collect_transitions(200, 20, seed=0)
     bias = np.array([0.0, 0.0, 0.1])
-    errs = analysis.prediction_errors(lambda x, u: _exact_step(x, u) + bias, data, [1], n_starts=10)
+    errs = analysis.step_prediction_error(lambda x, u: _exact_step(x, u) + bias, data, [1])
     assert errs[1] == pytest.approx(0.1, abs=1e-9)  # one step of the bias, from every start
-    again = analysis.prediction_errors(lambda x, u: x, data, [3], n_starts=10, seed=4)
-    assert again == analysis.prediction_errors(lambda x, u: x, data, [3], n_starts=10, seed=4)
+    # the one protocol: a step model gives what the lifted models' function gives with the identity lift
+    frozen = analysis.step_prediction_error(lambda x, u: x, data, [3, 7])
+    assert frozen == metrics.open_loop_errors(lambda x: x, lambda x, u: x, lambda x: x, data, [3, 7])
+    first = metrics.open_loop_errors(lambda x: x, lambda x, u: x, lambda x: x, data, [3], coords=1)
+    assert first[3] < frozen[3]  # fewer coordinates compared, a smaller distance
     with pytest.raises(ValueError, match="horizon 21 exceeds the episode length 20"):
-        analysis.prediction_errors(_exact_step, data, [21])
+        analysis.step_prediction_error(_exact_step, data, [21])
     with pytest.raises(ValueError, match="horizons must name at least one horizon"):
-        analysis.prediction_errors(_exact_step, data, [])
+        analysis.step_prediction_error(_exact_step, data, [])
 
 
 def test_input_authority_by_hand():

@@ -35,7 +35,6 @@ __all__ = [
     "lander_dkrc_mpc",
     "evaluate_lander",
     "lander_games",
-    "prediction_error",
     "plan_gaps",
 ]
 
@@ -105,36 +104,6 @@ def evaluate_lander(controller, episodes: int, seed: int = EVAL_SEED, progress: 
         "mean_fuel": float(np.mean([g.fuel for g in games])),
         "median_ms": float(np.median(ms)), "p95_ms": float(np.percentile(ms, 95)),
     }
-
-
-def prediction_error(model, data, horizons, coords: int = 6) -> dict[int, float]:
-    """Mean error of a lifted model's open-loop prediction of the first ``coords`` observation
-    coordinates (the lander's flight coordinates), k steps ahead, on ``data`` (its own coding).
-
-    For every window and start t, the model is rolled k steps from z(x_t) under the recorded inputs:
-    a bilinear model (``N``) with its own step, a DKRC model through ``C_z``. The error is the
-    Euclidean norm over the coordinates.
-    """
-    horizons = sorted({check_int("horizon", h) for h in horizons})
-    E, T = data.u.shape[:2]
-    kmax = horizons[-1]
-    if kmax > T:
-        raise ValueError(f"horizon {kmax} exceeds the windows' length {T}")
-    d, m = data.obs.shape[2], data.u.shape[2]
-    starts = np.arange(0, T - kmax + 1)
-    x0 = data.obs[:, starts].reshape(-1, d)
-    u = np.stack([data.u[:, s:s + kmax] for s in starts], axis=1).reshape(-1, kmax, m)
-    truth = np.stack([data.obs[:, s + 1:s + kmax + 1] for s in starts], axis=1).reshape(-1, kmax, d)
-    z = model.lift_obs(x0)
-    N = getattr(model, "N", np.zeros((m, z.shape[1], z.shape[1])))
-    out = {}
-    for k in range(1, kmax + 1):
-        uk = u[:, k - 1]
-        z = z @ model.A.T + uk @ model.B.T + sum(uk[:, j:j + 1] * (z @ N[j].T) for j in range(m))
-        if k in horizons:
-            pred = model.state_of(z) if hasattr(model, "state_of") else z @ model.C_z.T + model.goal
-            out[k] = float(np.linalg.norm(pred[:, :coords] - truth[:, k - 1, :coords], axis=1).mean())
-    return out
 
 
 def plan_gaps(game) -> np.ndarray:

@@ -4,7 +4,7 @@ Each function answers one question the paper asks of a controller or a model:
 how far the executed game strays from the plan (:func:`plan_gap_matrix`,
 :func:`plan_gaps`), from which starting angles a controller succeeds (:func:`basin`),
 how much of the state space a set of games visits (:func:`cells_visited`), how well a model predicts k steps
-ahead (:func:`prediction_errors`), how strongly one step of full torque moves a
+ahead (:func:`step_prediction_error`), how strongly one step of full torque moves a
 model's state (:func:`input_authority`), how a controller does from a set of
 named starts (:func:`play_starts`, :func:`starts_table`), and how long an MPC's
 control step takes (:func:`step_times`).
@@ -20,6 +20,7 @@ import pandas as pd
 
 from ..config import check_int
 from ..envs import MAX_SPEED, angle_normalize, state_to_obs
+from .metrics import open_loop_errors
 from .rollouts import Trajectory, rollout
 
 __all__ = [
@@ -30,7 +31,7 @@ __all__ = [
     "plan_gaps",
     "basin",
     "cells_visited",
-    "prediction_errors",
+    "step_prediction_error",
     "input_authority",
     "step_times",
 ]
@@ -116,31 +117,19 @@ def cells_visited(theta, thetadot, n: int = 64) -> int:
     return int(np.unique(i * n + j).size)
 
 
-def prediction_errors(step: Callable, data, horizons, n_starts: int = 40, seed: int = 0) -> dict[int, float]:
-    """Mean open-loop prediction error of a model ``step(x, u) -> x'`` k steps ahead.
+def step_prediction_error(step: Callable, data, horizons) -> dict[int, float]:
+    """Mean open-loop prediction error of a model ``step(x, u) -> x'`` in observation coordinates
+    (one observation (d,) and one input, a scalar when there is one: the local models, the
+    Euler-Lagrange model), k steps ahead.
 
-    From ``n_starts`` random (episode, time) starts of ``data`` (a
-    :class:`~dkrc_lib.learn.transitions.Transitions`), the model is rolled out under
-    the recorded torques; the error after k steps is the Euclidean distance to the
-    recorded observation. Returns ``{k: mean error}`` for each k of ``horizons``.
+    The protocol of every model's prediction error (:func:`dkrc_lib.evaluate.metrics.open_loop_errors`):
+    from every start of every episode of ``data``, the model is rolled out under the recorded
+    inputs and compared with the recorded observations. Returns ``{k: mean error}``.
     """
-    horizons = sorted({check_int("horizon", int(h) if isinstance(h, np.integer) else h) for h in horizons})
-    if not horizons:
-        raise ValueError("horizons must name at least one horizon")
-    n_starts = check_int("n_starts", n_starts)
-    n_episodes, n_steps = data.u.shape[:2]
-    if horizons[-1] > n_steps:
-        raise ValueError(f"horizon {horizons[-1]} exceeds the episode length {n_steps}")
-    rng = np.random.default_rng(seed)
-    errors: dict[int, list[float]] = {k: [] for k in horizons}
-    for _ in range(n_starts):
-        e, t0 = rng.integers(n_episodes), rng.integers(n_steps - horizons[-1] + 1)
-        x = data.obs[e, t0]
-        for k in range(1, horizons[-1] + 1):
-            x = step(x, data.u[e, t0 + k - 1, 0])
-            if k in errors:
-                errors[k].append(float(np.linalg.norm(x - data.obs[e, t0 + k])))
-    return {k: float(np.mean(v)) for k, v in errors.items()}
+    def batch(x, u):
+        return np.stack([step(xi, ui[0] if len(ui) == 1 else ui) for xi, ui in zip(x, u)])
+
+    return open_loop_errors(lambda x: np.asarray(x, dtype=float), batch, lambda x: x, data, horizons)
 
 
 def input_authority(B, z, umax: float = 2.0) -> float:

@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
+from ..config import check_int
 from ..envs import angle_normalize
 
-__all__ = ["pcc", "pcc_range", "settling_step", "is_success", "SUCCESS_ANGLE", "SUCCESS_SPEED", "SUCCESS_STEPS", "mean_ci"]
+__all__ = ["pcc", "pcc_range", "settling_step", "is_success", "SUCCESS_ANGLE", "SUCCESS_SPEED", "SUCCESS_STEPS", "mean_ci", "open_loop_errors"]
 
 SUCCESS_ANGLE = 0.1
 """A game succeeds when |theta| <= SUCCESS_ANGLE rad ..."""
@@ -111,3 +112,34 @@ def mean_ci(values, confidence: float = 0.95) -> tuple[float, float]:
         return mean, 0.0
     sem = float(values.std(ddof=1) / np.sqrt(values.size))
     return mean, float(stats.t.ppf(0.5 + confidence / 2, values.size - 1) * sem)
+
+
+def open_loop_errors(lift, step, read, data, horizons, coords: int | None = None) -> dict[int, float]:
+    """Mean error of a model's open-loop prediction of the observation, k steps ahead: the book's one
+    protocol of prediction error, for every model of either system.
+
+    For every episode and start t, ``z = lift(x_t)`` is rolled k steps with ``z = step(z, u)``
+    under the recorded inputs (never re-lifted) and ``read(z)``, the observation it predicts,
+    compared with x_{t+k}; the error is the Euclidean norm in the observation's coordinates (the
+    first ``coords`` of them, if given: the lander's flight coordinates). ``lift``, ``step`` and
+    ``read`` work on batches (samples first); ``data`` has ``obs`` (episodes, T+1, d) and ``u``
+    (episodes, T, m), as :class:`~dkrc_lib.learn.transitions.Transitions`. Returns ``{k: mean error}``.
+    """
+    horizons = sorted({check_int("horizon", h) for h in horizons})
+    if not horizons:
+        raise ValueError("horizons must name at least one horizon")
+    T = data.u.shape[1]
+    kmax = horizons[-1]
+    if kmax > T:
+        raise ValueError(f"horizon {kmax} exceeds the episode length {T}")
+    d, m = data.obs.shape[2], data.u.shape[2]
+    starts = np.arange(0, T - kmax + 1)
+    z = lift(data.obs[:, starts].reshape(-1, d))
+    u = np.stack([data.u[:, s:s + kmax] for s in starts], axis=1).reshape(-1, kmax, m)
+    truth = np.stack([data.obs[:, s + 1:s + kmax + 1] for s in starts], axis=1).reshape(-1, kmax, d)
+    out = {}
+    for k in range(1, kmax + 1):
+        z = step(z, u[:, k - 1])
+        if k in horizons:
+            out[k] = float(np.linalg.norm((read(z) - truth[:, k - 1])[:, :coords], axis=1).mean())
+    return out

@@ -38,7 +38,8 @@ from .. import artifacts
 from ..config import Config, check_choice, check_int, check_positive, check_seed
 from ..envs import FLIGHT_GOAL, GOAL_OBS, OBS_SCALE
 from .nets import mlp, use_fast_cpu
-from .transitions import STARTS, Transitions, collect_transitions, lander_transitions, open_loop_errors
+from ..evaluate.metrics import open_loop_errors
+from .transitions import STARTS, Transitions, collect_transitions, lander_transitions
 
 __all__ = ["FORMS", "BilinearConfig", "BilinearModel", "fit_bilinear", "train_bilinear", "train_lander_bilinear", "prediction_error",
            "PENDULUM_SCALE"]
@@ -374,15 +375,16 @@ def train_bilinear(cfg: BilinearConfig, seed: int = 0, data: Transitions | None 
     return BilinearModel(cfg, lift, A, B, N, history, time.perf_counter() - start, seed)
 
 
-def prediction_error(model: BilinearModel, data: Transitions, horizons) -> dict[int, float]:
+def prediction_error(model: BilinearModel, data: Transitions, horizons, coords: int | None = None) -> dict[int, float]:
     """Mean error of the model's open-loop prediction of the observation, k steps ahead.
 
     For every episode and start t, the model is rolled k steps in the lifted space from
     z(x_t) under the recorded inputs (never re-lifted) and the observation it encodes
-    compared with x_{t+k} (Euclidean norm); the protocol of :func:`dkrc_lib.learn.dkrc.prediction_error`.
+    compared with x_{t+k} (Euclidean norm, over the first ``coords`` coordinates if given); the
+    protocol of :func:`~dkrc_lib.evaluate.metrics.open_loop_errors`.
     """
     return open_loop_errors(model.lift_obs, lambda z, u: _step(model.A, model.B, model.N, z, u), model.state_of,
-                            data, horizons)
+                            data, horizons, coords)
 
 
 def train_lander_bilinear(cfg, seed: int = 0, games: int = 200, progress: bool = False) -> BilinearModel:

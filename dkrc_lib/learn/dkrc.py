@@ -37,8 +37,9 @@ from torch import nn
 from .. import artifacts
 from ..config import Config, check_choice, check_int, check_positive, check_seed
 from ..envs import LANDER_GOAL, GOAL_OBS, OBS_SCALE
+from ..evaluate.metrics import open_loop_errors
 from .nets import mlp, use_fast_cpu
-from .transitions import STARTS, Transitions, collect_transitions, lander_transitions, open_loop_errors
+from .transitions import STARTS, Transitions, collect_transitions, lander_transitions
 
 __all__ = [
     "DKRCConfig",
@@ -396,17 +397,18 @@ def train_dkrc(cfg: DKRCConfig, seed: int = 0, data: Transitions | None = None, 
     return DKRCModel(cfg, lift, A, B, C, train, history, time.perf_counter() - start, seed)
 
 
-def prediction_error(model: DKRCModel, data: Transitions, horizons) -> dict[int, float]:
+def prediction_error(model: DKRCModel, data: Transitions, horizons, coords: int | None = None) -> dict[int, float]:
     """Mean error of the lifted model's open-loop prediction of the state, k steps ahead.
 
     For every episode and start t, the model is rolled k steps from z(x_t) under
     the recorded inputs and its output ``C_z z + x*`` compared with the observed
     x_{t+k}; the error is the Euclidean norm in the observation's coordinates (for the
-    pendulum ``[cos th, sin th, thdot]``).
+    pendulum ``[cos th, sin th, thdot]``; the first ``coords`` of them, if given), as
+    :func:`~dkrc_lib.evaluate.metrics.open_loop_errors` does for every model.
     """
     goal = getattr(model, "goal", GOAL_OBS)  # a model without one is the pendulum's
     return open_loop_errors(model.lift_obs, lambda z, u: z @ model.A.T + u @ model.B.T,
-                            lambda z: z @ model.C_z.T + goal, data, horizons)
+                            lambda z: z @ model.C_z.T + goal, data, horizons, coords)
 
 
 def train_lander_dkrc(cfg, seed: int = 0, games: int = 200, progress: bool = False) -> DKRCModel:

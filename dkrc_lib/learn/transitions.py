@@ -10,7 +10,7 @@ import numpy as np
 from ..config import check_choice, check_int, check_seed
 from ..envs import MAX_SPEED, MAX_TORQUE, explore, flight_obs, make_pendulum, model_inputs, set_state, state_to_obs
 
-__all__ = ["STARTS", "Transitions", "collect_transitions", "open_loop_errors", "LANDER_CODINGS", "lander_windows",
+__all__ = ["STARTS", "Transitions", "collect_transitions", "LANDER_CODINGS", "lander_windows",
            "collect_lander_transitions", "lander_transitions"]
 
 STARTS = ("uniform", "reset")
@@ -133,31 +133,3 @@ def lander_transitions(games: int, seed: int, coding: str) -> Transitions:
     ``"raw"`` for the faithful lander DKRC, ``"flight"`` for lander-dkrc-mpc's model."""
     check_choice("lander coding", coding, LANDER_CODINGS)
     return collect_lander_transitions(check_int("games", games), check_seed(seed), coding=coding)
-
-
-def open_loop_errors(lift, step, read, data: Transitions, horizons) -> dict[int, float]:
-    """Mean error of a lifted model's open-loop prediction of the observation, k steps ahead.
-
-    For every episode and start t, ``z = lift(x_t)`` is rolled k steps with ``z = step(z, u)``
-    under the recorded inputs (never re-lifted) and ``read(z)``, the observation it predicts,
-    compared with x_{t+k}; the error is the Euclidean norm in the observation's coordinates.
-    ``lift``, ``step`` and ``read`` work on batches (samples first). Returns ``{k: mean error}``.
-    """
-    horizons = sorted({check_int("horizon", h) for h in horizons})
-    if not horizons:
-        raise ValueError("horizons must name at least one horizon")
-    T = data.u.shape[1]
-    kmax = horizons[-1]
-    if kmax > T:
-        raise ValueError(f"horizon {kmax} exceeds the episode length {T}")
-    d, m = data.obs.shape[2], data.u.shape[2]
-    starts = np.arange(0, T - kmax + 1)
-    z = lift(data.obs[:, starts].reshape(-1, d))
-    u = np.stack([data.u[:, s:s + kmax] for s in starts], axis=1).reshape(-1, kmax, m)
-    truth = np.stack([data.obs[:, s + 1:s + kmax + 1] for s in starts], axis=1).reshape(-1, kmax, d)
-    out = {}
-    for k in range(1, kmax + 1):
-        z = step(z, u[:, k - 1])
-        if k in horizons:
-            out[k] = float(np.linalg.norm(read(z) - truth[:, k - 1], axis=1).mean())
-    return out
