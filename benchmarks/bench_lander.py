@@ -18,8 +18,7 @@ import numpy as np
 
 from dkrc_lib import registry
 from dkrc_lib.profiles import profile_names
-from dkrc_lib.control.lander import lander_games
-from dkrc_lib.evaluate.rollouts import random_starts
+from dkrc_lib.evaluate.rollouts import random_starts, rollout
 
 CONTROLLERS = ["lander-dkrc-mpc", "lander-dkrc-faithful-mpc", "lander-heuristic"]
 TARGET_MS = 5.0
@@ -27,7 +26,7 @@ TARGET_MS = 5.0
 
 def bench(name: str, profile: str, games: int, seed: int = 0) -> dict:
     c = registry.load(name, profile, seed)
-    runs = lander_games(c, random_starts(games, 0))
+    runs = [rollout(c, seed=s, system="lander") for s in random_starts(games, 0)]
     ms = np.concatenate([g.act_seconds for g in runs]) * 1e3
     row = {"controller": name, "games": games, "steps": int(ms.size), "median_ms": float(np.median(ms)),
            "p95_ms": float(np.percentile(ms, 95)), "landed": float(np.mean([g.landed for g in runs]))}

@@ -43,8 +43,6 @@ _nonneg_int, _positive_int = _int_at_least(0), _int_at_least(1)
 def _evaluate(args) -> None:
     import json
 
-    import numpy as np
-
     from . import registry
     from .evaluate import rollouts
 
@@ -52,15 +50,9 @@ def _evaluate(args) -> None:
         raise ValueError(f"unknown controller {args.name!r}; choose from {', '.join(registry.names())}")
     seed = rollouts.EVAL_SEED if args.eval_seed is None else args.eval_seed
     controller = registry.load(args.name, args.profile, args.train_seed)
-    lander = registry.CONTROLLERS[args.name].system == "lander"
-    if lander:  # the Lunar Lander's games (landed = at rest between the flags)
-        from .control.lander import evaluate_lander
-
-        res = evaluate_lander(controller, args.episodes, seed, progress=not args.json)
-        res["success_rate"] = res["landed_rate"]
-        res["std"] = float(np.std(res["returns"], ddof=1)) if len(res["returns"]) > 1 else 0.0
-    else:
-        res = rollouts.evaluate(controller, args.episodes, seed, progress=not args.json)
+    system = registry.CONTROLLERS[args.name].system
+    lander = system == "lander"  # its success: landed, at rest between the flags
+    res = rollouts.evaluate(controller, args.episodes, seed, progress=not args.json, system=system)
     summary = {
         "controller": args.name, "profile": args.profile, "train_seed": args.train_seed,
         "episodes": args.episodes, "eval_seed": seed, "mean_return": res["mean"], "std_return": res["std"],

@@ -50,19 +50,19 @@ _SUMMARY_KEYS = ("returns", "successes", "mean", "std", "ci95", "success_rate", 
 def _evaluate_job(job) -> dict:
     (c, episodes, eval_seed, *options), keep = job
     full = evaluate(c, episodes, eval_seed, **(options[0] if options else {}))
-    return {k: full[k] for k in _SUMMARY_KEYS + (("trajectories",) if keep else ())}
+    return {k: full[k] for k in _SUMMARY_KEYS + (("games",) if keep else ())}
 
 
-def evaluate_all(jobs: list, workers: int = 2, trajectories: bool = False) -> list[dict]:
+def evaluate_all(jobs: list, workers: int = 2, games: bool = False) -> list[dict]:
     """``evaluate`` each ``(controller, episodes, eval_seed[, options])`` job (``options``: more
     arguments of :func:`~dkrc_lib.evaluate.rollouts.evaluate`, e.g. ``{"noise": (0.6, 1.0)}``),
     ``workers`` at a time (:func:`dkrc_lib.workers.run`); returns each job's returns, successes and
-    summary, and with ``trajectories`` its games as well.
+    summary, and with ``games`` its games as well (:class:`~dkrc_lib.evaluate.rollouts.Game`).
 
     Each game is deterministic, so the results equal those of a serial run; only the
     measured ms per step can differ slightly, as two games share the machine.
     """
-    return run_in_workers(_evaluate_job, [(job, bool(trajectories)) for job in jobs], workers)
+    return run_in_workers(_evaluate_job, [(job, bool(games)) for job in jobs], workers)
 
 
 def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: int = EVAL_SEED,

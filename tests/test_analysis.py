@@ -2,22 +2,21 @@
 
 import numpy as np
 import pytest
+from games import pendulum_game
 
 from dkrc_lib import envs
 from dkrc_lib.evaluate import analysis, metrics
-from dkrc_lib.evaluate.rollouts import Trajectory
 from dkrc_lib.learn.transitions import collect_transitions
 
 
 def _trajectory(theta, thetadot, plans=None):
-    n = len(theta)
-    theta, thetadot = np.asarray(theta, float), np.asarray(thetadot, float)
-    return Trajectory(theta, thetadot, np.zeros(n), np.zeros(n), envs.state_to_obs(theta, thetadot), plans=plans)
+    """A game through these states: every one but the last before a step, the last after it."""
+    return pendulum_game(theta[:-1], thetadot[:-1], plans=plans, last=(theta[-1], thetadot[-1]))
 
 
 def test_plan_gaps_by_hand():
     tr = _trajectory([0.1, 0.2, 0.3, 0.4], [1.0, 2.0, 3.0, 4.0])
-    obs = envs.state_to_obs(tr.theta, tr.thetadot)
+    obs = tr.executed()
     up = np.array([0.0, 0.0, 1.0])
     tr.plans = [
         np.array([obs[0], obs[1] + 0.3 * up, obs[2] + 0.5 * up]),  # gaps 0.3 (k=1) and 0.5 (k=2)
@@ -30,7 +29,7 @@ def test_plan_gaps_by_hand():
 
 def test_plan_gap_matrix_by_hand():
     tr = _trajectory([0.1, 0.2, 0.3, 0.4, 0.5], [1.0, 2.0, 3.0, 4.0, 5.0])
-    obs = envs.state_to_obs(tr.theta, tr.thetadot)
+    obs = tr.executed()
     up, side = np.array([0.0, 0.0, 1.0]), np.array([0.6, 0.8, 0.0])
     tr.plans = [
         np.array([obs[0], obs[1] + 0.3 * up, obs[2] + 0.5 * side, obs[3] - 2.0 * up]),

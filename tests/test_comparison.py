@@ -137,15 +137,15 @@ def test_evaluate_all_passes_options_and_matches_the_serial_games(tiny_profile):
     np.testing.assert_array_equal(noisy["returns"], rollouts.evaluate(c, 2, noise=(0.6, 1.0))["returns"])
     np.testing.assert_array_equal(clean["returns"], rollouts.evaluate(c, 2)["returns"])
     assert not np.array_equal(noisy["returns"], clean["returns"])
-    assert "trajectories" not in clean
+    assert "games" not in clean
 
 
 def test_evaluate_all_returns_the_games_when_asked(tiny_profile):
     c = registry.load("el-lqr", "tiny", 0)
-    first, second = comparison.evaluate_all([(c, 2, comparison.EVAL_SEED)] * 2, workers=2, trajectories=True)
-    assert len(first["trajectories"]) == 2
-    np.testing.assert_array_equal(first["trajectories"][1].theta, second["trajectories"][1].theta)
-    assert [t.ret for t in first["trajectories"]] == list(first["returns"])
+    first, second = comparison.evaluate_all([(c, 2, comparison.EVAL_SEED)] * 2, workers=2, games=True)
+    assert len(first["games"]) == 2
+    np.testing.assert_array_equal(first["games"][1].theta, second["games"][1].theta)
+    assert [t.ret for t in first["games"]] == list(first["returns"])
 
 
 def test_seed_games_are_one_controllers_games_per_seed():

@@ -7,6 +7,7 @@ import torch
 
 from dkrc_lib import envs, registry, trained
 from dkrc_lib.control import lander, task
+from dkrc_lib.evaluate import analysis, rollouts
 from dkrc_lib.learn import dkrc
 from dkrc_lib.learn.transitions import Transitions, collect_lander_transitions, lander_windows
 
@@ -79,10 +80,16 @@ def test_engine_power_is_the_environments_actuator_map():
 
 
 def test_landed_needs_rest_between_the_flags():
-    g = envs.play(lander.HeuristicLander(), seed=3)
-    assert g.landed and g.terminated and not g.crashed and g.ret > 200
-    falls = envs.play(lambda obs: np.array([-1.0, 0.0], np.float32), seed=3)  # engines off: a crash
-    assert falls.terminated and not falls.landed and falls.crashed and falls.ret < 0
+    g = rollouts.rollout(lander.HeuristicLander(), seed=3, system="lander")
+    assert g.landed and g.success and g.terminated and not g.crashed and g.ret > 200
+    assert g.steps < envs.LANDER_MAX_STEPS and g.observations.shape == (g.steps + 1, 8)
+    np.testing.assert_array_equal(g.executed(), g.observations)
+    falls = rollouts.rollout(lambda obs: np.array([-1.0, 0.0], np.float32), seed=3, system="lander")  # a crash
+    assert falls.terminated and not falls.landed and falls.crashed and falls.ret < 0 and falls.fuel == 0.0
+    with pytest.raises(AttributeError, match="lander game has no theta"):
+        _ = g.theta
+    with pytest.raises(ValueError, match="only the pendulum has an exact initial state"):
+        rollouts.rollout(lander.HeuristicLander(), 0.1, 0.0, system="lander")
     env = envs.make_lander()
     env.reset(seed=0)
     assert not envs.landed(env, terminated=False)
@@ -183,7 +190,7 @@ def test_heuristic_acts_exactly_as_gymnasiums():
 def test_every_lander_controller_keeps_its_actions_in_bounds(name, tiny_lander):
     c = registry.load(name, "tiny", 0)
     assert c.name == name
-    g = envs.play(c, seed=11, max_steps=150)
+    g = rollouts.rollout(c, seed=11, steps=150, system="lander")
     assert g.actions.dtype == np.float32 and g.actions.shape[1] == 2
     assert np.all(np.abs(g.actions) <= 1.0) and np.all(np.isfinite(g.actions))
     a = c.act(np.zeros(8, np.float32))
@@ -206,10 +213,12 @@ def test_lander_artifacts_are_keyed_like_the_others(data_dir):
 
 def test_dkrc_mpc_plans_start_at_the_measured_state(tiny_lander):
     c = registry.load("lander-dkrc-mpc", "tiny", 0)
-    g = envs.play(c, seed=2, max_steps=40, record_plans=True)
-    gaps = lander.plan_gaps(g)
-    assert gaps.shape[1] == task.LANDER_FLIGHT.horizon + 1
-    np.testing.assert_allclose(gaps[:, 0], 0.0, atol=1e-9)
-    res = lander.evaluate_lander(c, 2, seed=0)
-    assert set(res) >= {"returns", "landed", "mean", "ci95", "landed_rate", "mean_fuel", "median_ms"}
-    assert res["returns"].shape == (2,) and 0 <= res["landed_rate"] <= 1
+    g = rollouts.rollout(c, seed=2, steps=40, record_plans=True, system="lander")
+    for t, plan in enumerate(g.plans):  # in flight coordinates x, y, vx, vy, angle, angular velocity
+        np.testing.assert_allclose(plan[0], g.obs[t, :6], atol=1e-9)
+    gaps = analysis.plan_gap_matrix(g, coords=2)
+    assert gaps.shape == (g.steps, task.LANDER_FLIGHT.horizon)
+    res = rollouts.evaluate(c, 2, seed=0, system="lander")
+    assert set(res) >= {"returns", "successes", "mean", "ci95", "success_rate", "crash_rate", "mean_fuel", "median_ms"}
+    assert res["returns"].shape == (2,) and 0 <= res["success_rate"] <= 1
+    assert [g.ret for g in res["games"]] == list(res["returns"])

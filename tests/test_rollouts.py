@@ -22,6 +22,11 @@ def test_rollout_records_the_environments_game():
     np.testing.assert_array_equal(tr.u, 0.5)
     assert tr.ret == pytest.approx(-tr.cost.sum()) and tr.act_seconds.shape == (30,)
     np.testing.assert_allclose(tr.theta_wrapped, envs.angle_normalize(tr.theta))
+    # the state after the last step is kept: what the environment's update gives from the last one
+    assert tuple(tr.states[-1]) == pytest.approx((th, thd), abs=1e-12)
+    np.testing.assert_allclose(tr.executed()[:-1], envs.state_to_obs(tr.theta, tr.thetadot))
+    np.testing.assert_allclose(tr.observations[-1], tr.last_obs)
+    assert tr.system == "pendulum" and tr.steps == 30 and not tr.terminated
 
 
 def test_rollout_clips_the_torque_it_records():
@@ -70,12 +75,12 @@ def test_evaluate_summarises_the_games():
     res = rollouts.evaluate(c, 3, seed=7)
     again = rollouts.evaluate(registry.load("el-lqr", "quick"), 3, seed=7)
     np.testing.assert_array_equal(res["returns"], again["returns"])
-    assert res["episodes"] == 3 and res["seed"] == 7 and len(res["trajectories"]) == 3
-    np.testing.assert_allclose(res["returns"], [t.ret for t in res["trajectories"]])
+    assert res["episodes"] == 3 and res["seed"] == 7 and len(res["games"]) == 3
+    np.testing.assert_allclose(res["returns"], [t.ret for t in res["games"]])
     assert res["mean"] == pytest.approx(res["returns"].mean())
-    assert res["success_rate"] == pytest.approx(np.mean([t.success for t in res["trajectories"]]))
+    assert res["success_rate"] == pytest.approx(np.mean([t.success for t in res["games"]]))
     starts = rollouts.random_starts(3, 7)
-    np.testing.assert_allclose(res["trajectories"][1].theta[0], rollouts.rollout(c, seed=starts[1], steps=1).theta[0])
+    np.testing.assert_allclose(res["games"][1].theta[0], rollouts.rollout(c, seed=starts[1], steps=1).theta[0])
     with pytest.raises(ValueError, match="episodes must be an integer >= 1"):
         rollouts.evaluate(c, 0)
 

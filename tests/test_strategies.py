@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from games import pendulum_game
 
 from dkrc_lib import envs
 from dkrc_lib.evaluate import strategies
-from dkrc_lib.evaluate.rollouts import Trajectory
 
 
 def _game(theta_end, u, settle_at, steps=60):
@@ -17,8 +17,7 @@ def _game(theta_end, u, settle_at, steps=60):
     else:
         theta = np.concatenate([np.linspace(np.pi, theta_end, settle_at), np.full(steps - settle_at, theta_end)])
         thetadot = np.concatenate([np.full(settle_at, 3.0), np.zeros(steps - settle_at)])
-    n = theta.size
-    return Trajectory(theta, thetadot, np.full(n, u), np.zeros(n), envs.state_to_obs(theta, thetadot))
+    return pendulum_game(theta, thetadot, u)
 
 
 def _table():

@@ -18,7 +18,7 @@ def angle_0_2pi(theta) -> np.ndarray:
 def trajectory_panels(trajs: dict, title: str = "", axes=None):
     """Three panels for a set of games: thetadot against theta, theta against time, u against time.
 
-    ``trajs`` maps a label to a :class:`~dkrc_lib.rollouts.Trajectory`.
+    ``trajs`` maps a label to a :class:`~dkrc_lib.evaluate.rollouts.Game`.
     """
     if axes is None:
         fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))

@@ -14,13 +14,11 @@ asleep between the flags. Gymnasium calls a mean return of 200 "solved".
 
 There is no arbitrary initial state: the environment seed fixes the terrain, the initial push and
 the engines' random dispersion, so the same seed and the same actions give the same game.
-:func:`explore` plays exploratory games (the data DKRC learns from).
+:func:`explore` plays exploratory games (the data DKRC learns from); a controller's games are
+played by :func:`dkrc_lib.evaluate.rollouts.rollout` (``system="lander"``).
 """
 
 from __future__ import annotations
-
-import time
-from dataclasses import dataclass, field
 
 import gymnasium as gym
 import numpy as np
@@ -51,8 +49,6 @@ __all__ = [
     "FLIGHT_GOAL",
     "model_inputs",
     "actions_from_inputs",
-    "LanderGame",
-    "play",
 ]
 
 LANDER = "LunarLander-v3"
@@ -213,77 +209,3 @@ def actions_from_inputs(u, threshold: float = 0.25) -> np.ndarray:
     a0 = -1.0 if main <= threshold else min(max(2.0 * main - 1.0, 1e-3), 1.0)
     a1 = 0.0 if abs(side) <= threshold else float(np.sign(side)) * min(max(abs(side), 0.5 + 1e-3), 1.0)
     return np.array([a0, a1], dtype=np.float32)
-
-
-# -- playing games --------------------------------------------------------------------------------
-@dataclass
-class LanderGame:
-    """One game of the lander: what the controller saw, did and got."""
-
-    obs: np.ndarray
-    """Observations (T+1, 8): before each step, and the last one."""
-    actions: np.ndarray
-    """Actions applied (T, 2), float32 as returned by the controller."""
-    rewards: np.ndarray
-    """Rewards (T,)."""
-    landed: bool
-    """Terminated at rest between the flags (:func:`landed`)."""
-    terminated: bool
-    """Ended by the environment (landing at rest, crash or leaving the screen), not the time limit."""
-    act_seconds: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    """Wall time of each ``act`` call."""
-    plans: list | None = None
-    """With ``record_plans``: the controller's plan after each step (``planned_obs()``), or None."""
-
-    @property
-    def ret(self) -> float:
-        """The game's return (sum of rewards)."""
-        return float(self.rewards.sum())
-
-    @property
-    def steps(self) -> int:
-        return int(self.actions.shape[0])
-
-    @property
-    def crashed(self) -> bool:
-        """Terminated without landing (a crash, or leaving the screen)."""
-        return self.terminated and not self.landed
-
-    @property
-    def fuel(self) -> float:
-        """Engine use: the reward's fuel penalty summed over the game (0.3 per step of full main engine)."""
-        return float(fuel_cost(self.actions).sum())
-
-
-def play(controller, seed: int, env: gym.Env | None = None, max_steps: int = LANDER_MAX_STEPS,
-         record_plans: bool = False) -> LanderGame:
-    """Play one game from the environment's start for ``seed`` with a controller (``reset()``,
-    ``act(obs)``; a plain callable is accepted) and record it."""
-    seed = check_seed(seed)
-    max_steps = check_int("max_steps", max_steps)
-    env = make_lander() if env is None else env
-    act = getattr(controller, "act", controller)
-    if hasattr(controller, "reset"):
-        controller.reset()
-    if record_plans and not hasattr(controller, "planned_obs"):
-        raise TypeError("record_plans needs a controller with planned_obs()")
-    obs, _ = env.reset(seed=seed)
-    xs, us, rs, secs = [np.asarray(obs, float)], [], [], []
-    plans = [] if record_plans else None
-    terminated = False
-    for _ in range(max_steps):
-        start = time.perf_counter()
-        a = np.asarray(act(obs), dtype=np.float32).reshape(LANDER_ACT)
-        secs.append(time.perf_counter() - start)
-        if not np.isfinite(a).all():
-            raise FloatingPointError(f"controller returned {a} at step {len(us)}")
-        if plans is not None:
-            plans.append(controller.planned_obs())
-        obs, r, terminated, truncated, _ = env.step(a)
-        xs.append(np.asarray(obs, float))
-        us.append(a)
-        rs.append(float(r))
-        if terminated or truncated:
-            break
-    return LanderGame(np.array(xs), np.array(us, dtype=np.float32), np.array(rs), landed(env, terminated),
-                      bool(terminated), np.array(secs), plans)

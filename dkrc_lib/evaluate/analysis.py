@@ -19,9 +19,9 @@ import numpy as np
 import pandas as pd
 
 from ..config import check_int
-from ..envs import MAX_SPEED, angle_normalize, state_to_obs
+from ..envs import MAX_SPEED, angle_normalize
 from .metrics import open_loop_errors
-from .rollouts import Trajectory, rollout
+from .rollouts import Game, rollout
 
 __all__ = [
     "play_starts",
@@ -37,12 +37,12 @@ __all__ = [
 ]
 
 
-def play_starts(controller, starts: dict, steps: int = 200) -> dict[str, Trajectory]:
+def play_starts(controller, starts: dict, steps: int = 200) -> dict[str, Game]:
     """One game from each named exact start ``{label: (theta0, thetadot0)}``."""
     return {label: rollout(controller, th0, thd0, steps=steps) for label, (th0, thd0) in starts.items()}
 
 
-def starts_table(runs: dict[str, dict[str, Trajectory]]) -> pd.DataFrame:
+def starts_table(runs: dict[str, dict[str, Game]]) -> pd.DataFrame:
     """Return and success of each controller (outer key) from each start (inner key)."""
     return pd.DataFrame({
         (name, column): {label: (tr.ret if column == "return" else tr.success) for label, tr in games.items()}
@@ -56,38 +56,42 @@ def count_solved(games) -> int:
     return int(sum(tr.success for tr in games))
 
 
-def plan_gap_matrix(traj: Trajectory) -> np.ndarray:
-    """Distance between planned and executed observation k steps ahead, per replanning time.
+def plan_gap_matrix(game: Game, coords: int | None = None) -> np.ndarray:
+    """Distance between planned and executed observation k steps ahead, per replanning time, for
+    a game of either system.
 
-    ``traj`` must have been recorded with ``record_plans=True``; at each step t with a
-    plan p (H+1 planned observations, p[0] at step t), entry ``[t, k - 1]`` is
-    ``|p[k] - x_{t+k}|`` in ``[cos th, sin th, thdot]``, k = 1..H (H: the longest plan's
-    horizon). Returns shape (T, H), T the number of steps, NaN where step t made no plan,
-    its plan is shorter than k, or step t+k was not played.
+    ``game`` must have been recorded with ``record_plans=True``; at each step t with a plan p
+    (H+1 planned observations, p[0] at step t), entry ``[t, k - 1]`` is ``|p[k] - x_{t+k}|`` over
+    the first ``coords`` coordinates (all by default: the pendulum's ``[cos th, sin th, thdot]``;
+    the lander's plans are compared in (x, y) with ``coords=2``), x the executed observations
+    (:meth:`~dkrc_lib.evaluate.rollouts.Game.executed`, the state after the last step included),
+    k = 1..H (H: the longest plan's horizon). Returns shape (T, H), T the number of steps, NaN
+    where step t made no plan, its plan is shorter than k, or step t+k was not reached.
     """
-    if traj.plans is None:
+    if game.plans is None:
         raise ValueError("the game was not recorded with record_plans=True")
-    plans = [p for p in traj.plans if p is not None]
+    plans = [p for p in game.plans if p is not None]
     if not plans:
         raise ValueError("the controller made no plan in this game")
-    obs = state_to_obs(traj.theta, traj.thetadot)
+    obs = game.executed()[:, :coords]
     horizon = max(len(p) for p in plans) - 1
-    gaps = np.full((len(traj.plans), horizon), np.nan)
-    for t, plan in enumerate(traj.plans):
+    gaps = np.full((len(game.plans), horizon), np.nan)
+    for t, plan in enumerate(game.plans):
         if plan is None:
             continue
-        for k in range(1, min(len(plan) - 1, len(obs) - 1 - t) + 1):
-            gaps[t, k - 1] = np.linalg.norm(plan[k] - obs[t + k])
+        n = min(len(plan) - 1, len(obs) - 1 - t)
+        if n > 0:
+            gaps[t, :n] = np.linalg.norm(np.asarray(plan)[1:n + 1, :coords] - obs[t + 1:t + n + 1], axis=1)
     return gaps
 
 
-def plan_gaps(traj: Trajectory) -> np.ndarray:
+def plan_gaps(game: Game, coords: int | None = None) -> np.ndarray:
     """Mean distance between planned and executed observation k steps ahead, k = 1..H.
 
     The mean over the replanning times of :func:`plan_gap_matrix` (NaN ignored): the
-    gap k steps ahead averaged over every t with a plan for which step t+k was played.
+    gap k steps ahead averaged over every t with a plan for which step t+k was reached.
     """
-    return np.nanmean(plan_gap_matrix(traj), axis=0)
+    return np.nanmean(plan_gap_matrix(game, coords), axis=0)
 
 
 def basin(angles, successes) -> float:

@@ -26,7 +26,7 @@ from ..config import check_int
 from ..envs import DT, angle_normalize
 from .analysis import cells_visited
 from .metrics import SUCCESS_ANGLE, settling_step
-from .rollouts import Trajectory
+from .rollouts import Game
 
 __all__ = [
     "FINAL_STEPS",
@@ -95,7 +95,7 @@ def winding(theta) -> int:
     return int(np.round(theta[-1] / (2 * np.pi)))
 
 
-def strategy_row(traj: Trajectory, final_steps: int = FINAL_STEPS) -> dict:
+def strategy_row(traj: Game, final_steps: int = FINAL_STEPS) -> dict:
     """How one game was played: its return, settling time, torque, final offset and winding.
 
     Parameters
@@ -126,7 +126,7 @@ def strategy_row(traj: Trajectory, final_steps: int = FINAL_STEPS) -> dict:
     }
 
 
-def strategy_table(runs: dict[str, dict[str, Trajectory]], final_steps: int = FINAL_STEPS) -> pd.DataFrame:
+def strategy_table(runs: dict[str, dict[str, Game]], final_steps: int = FINAL_STEPS) -> pd.DataFrame:
     """:func:`strategy_row` of every game, indexed by (start, method).
 
     Parameters
@@ -275,7 +275,7 @@ def compare_strategies(table: pd.DataFrame, first: str, second: str, right_start
     )
 
 
-def stack_games(trajectories) -> dict[str, np.ndarray]:
+def stack_games(games) -> dict[str, np.ndarray]:
     """Every recorded state of a set of games, concatenated.
 
     Returns
@@ -284,10 +284,10 @@ def stack_games(trajectories) -> dict[str, np.ndarray]:
         ``theta`` (unwrapped), ``theta_w`` (wrapped to [-pi, pi)), ``thetadot``, ``u``,
         ``cost`` (per step) and ``energy`` (:func:`energy`), one entry per step of every game.
     """
-    trajectories = list(trajectories)
-    if not trajectories:
+    games = list(games)
+    if not games:
         raise ValueError("need at least one game")
-    out = {k: np.concatenate([getattr(t, k) for t in trajectories]) for k in ("theta", "thetadot", "u", "cost")}
+    out = {k: np.concatenate([getattr(t, k) for t in games]) for k in ("theta", "thetadot", "u", "cost")}
     out["theta_w"] = angle_normalize(out["theta"])
     out["energy"] = energy(out["theta"], out["thetadot"], out["u"])
     return out

@@ -31,7 +31,7 @@ import torch
 from torch import nn
 
 from ..config import Config, check_choice, check_int, check_positive, check_seed
-from ..envs import make_lander, make_pendulum, play
+from ..envs import make_lander, make_pendulum
 from .actor import ENV_SPECS, ActorPolicy
 from .nets import mlp, use_fast_cpu
 
@@ -178,11 +178,9 @@ def _greedy_return(actor: Actor, starts: list[int], cfg=None) -> float:
 
     cfg = DDPGConfig() if cfg is None else cfg
     policy = ActorPolicy(actor, cfg, {}, 0.0, 0)
-    if cfg.env == "pendulum":
-        out = float(np.mean([rollout(policy, seed=s).ret for s in starts]))
-    else:
-        env = make_lander()
-        out = float(np.mean([play(policy, s, env).ret for s in starts]))
+    system = "pendulum" if cfg.env == "pendulum" else "lander"
+    env = make_pendulum() if system == "pendulum" else make_lander()
+    out = float(np.mean([rollout(policy, seed=s, env=env, system=system).ret for s in starts]))
     actor.train()
     return out
 

@@ -227,8 +227,8 @@ def train_sb3_lander(cfg: SB3LanderConfig, seed: int = 0, progress: bool = False
     from stable_baselines3.common.logger import Logger
     from tqdm import tqdm
 
-    from ..envs import make_lander, play
-    from ..evaluate.rollouts import curve_starts
+    from ..envs import make_lander
+    from ..evaluate.rollouts import curve_starts, rollout
 
     if not isinstance(cfg, SB3LanderConfig):
         raise TypeError(f"cfg must be an SB3LanderConfig, got {type(cfg).__name__}")
@@ -253,6 +253,6 @@ def train_sb3_lander(cfg: SB3LanderConfig, seed: int = 0, progress: bool = False
         bar.update(chunk)
         policy = ActorPolicy(_ppo_actor(model, cfg), cfg, {}, 0.0, seed)
         history["eval_steps"].append(done)
-        history["eval_returns"].append(float(np.mean([play(policy, s, env).ret for s in eval_starts])))
+        history["eval_returns"].append(float(np.mean([rollout(policy, seed=s, env=env, system="lander").ret for s in eval_starts])))
     bar.close()
     return ActorPolicy(_ppo_actor(model, cfg), cfg, history, time.perf_counter() - start, seed)
