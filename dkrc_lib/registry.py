@@ -88,6 +88,9 @@ CONTROLLERS: dict[str, Spec] = {
                                 f"{_POL}:LiftedLQR", "dkrc-state-kept", _LIFTED, "default"),
     "dkrc-mpc": Spec("DKRC with one global bilinear lifted model: MPC by iterative LQR on it, from both directions "
                      "at a game's start, angle cost", "pendulum", f"{_POL}:dkrc_mpc", "bilinear", _MPC, "verdict"),
+    "dkrc-mpc-kalman": Spec("dkrc-mpc planning from an extended Kalman filter's estimate on its learned model (for noisy "
+                            "observations; the filter chosen on development games)", "pendulum",
+                            f"{_POL}:dkrc_mpc_kalman", "bilinear", _MPC, "default"),
     "dkrc-linear-mpc": Spec("dkrc-mpc's lift and training with a linear lifted model (its ablation)", "pendulum",
                             f"{_POL}:dkrc_mpc", "linear", _MPC, "default"),
     "dkrc-local-mpc": Spec("DKRC-local: no learned lift; local least-squares models of the recorded transitions, "

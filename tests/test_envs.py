@@ -100,6 +100,20 @@ def test_check_noise():
         envs.check_noise((0.6, 0.8, 1.0))
     with pytest.raises(ValueError, match="noise must satisfy"):
         envs.check_noise((float("nan"), 1.0))
+    assert envs.check_noise((0.6, 1.0, "component")) == (0.6, 1.0, "component")
+    assert envs.check_noise((0.6, 1.0, "observation")) == (0.6, 1.0)
+    with pytest.raises(ValueError, match="noise kind must be one of observation, component"):
+        envs.check_noise((0.6, 1.0, "sideways"))
+
+
+def test_noise_of_one_ratio_per_component_moves_the_reading_off_the_circle_in_angle_too():
+    clean, per_obs, per_comp = (envs.make_pendulum(noise=n) for n in (None, (0.6, 1.0), (0.6, 1.0, "component")))
+    c, _ = clean.reset(seed=4)
+    o, _ = per_obs.reset(seed=4)
+    p, _ = per_comp.reset(seed=4)
+    assert np.arctan2(o[1], o[0]) == pytest.approx(np.arctan2(c[1], c[0]), abs=1e-6)  # one ratio: angle kept
+    ratios = p / c
+    assert np.all((0.6 <= ratios) & (ratios <= 1.0)) and np.ptp(ratios) > 1e-3  # a ratio each
 
 
 def test_constants_are_gymnasiums():

@@ -30,6 +30,7 @@ import numpy as np
 from ..config import check_choice, check_int, check_positive
 from ..envs import GOAL_OBS, MAX_TORQUE, obs_to_state, unit_circle
 from ..models.costs import OBS_Q, TORQUE_R, angle_stage_cost
+from .estimate import CANDIDATES, CHOSEN, ModelKalman
 from .ilqr import ilqr
 from .lqr import dlqr
 from .mpc import MPC
@@ -46,6 +47,7 @@ __all__ = [
     "LiftedLQR",
     "BilinearMPC",
     "dkrc_mpc",
+    "dkrc_mpc_kalman",
     "LocalMPC",
     "StateMPC",
     "AngleLQR",
@@ -145,11 +147,14 @@ class BilinearMPC(Policy):
     override
         Apply the task's hand rule where it has one (the lander's engines cut on touchdown);
         ``False`` is its ablation.
+    estimator
+        A state estimator on the model (:class:`~dkrc_lib.control.estimate.ModelKalman`): the plan
+        starts from z of its estimate instead of z of the reading alone; None (the default): no filter.
     """
 
     def __init__(self, model, horizon: int | None = None, cost: str | None = None, backend: str = "osqp",
                  planner: str = "rti", iterations: int = 3, first_iterations: int = 30, tol: float = 1e-3,
-                 directions: bool = False, task: Task = PENDULUM, override: bool = True):
+                 directions: bool = False, task: Task = PENDULUM, override: bool = True, estimator=None):
         self.cost = task.check_cost(cost)
         self.planner = check_choice("planner", planner, PLANNERS)
         task.check_model(model, "BilinearMPC")
@@ -160,6 +165,7 @@ class BilinearMPC(Policy):
         self.tol = check_positive("tol", tol)
         self.directions = bool(directions)
         self.override = bool(override)
+        self.estimator = estimator
         self.mpc = MPC(model.A, model.B, model.C_z, task.Q, task.R, self.horizon, umax=task.umax,
                        terminal=task.terminal, backend=backend)
         try:  # the model's LQR at the goal: a first plan that holds the goal where it can
@@ -175,8 +181,10 @@ class BilinearMPC(Policy):
 
     def reset(self):
         self.mpc.reset()
-        self._z0 = None
+        self._z0 = self._u = None
         self.iterations_used: list[int] = []
+        if self.estimator is not None:
+            self.estimator.reset()
 
     def first_guesses(self, z0) -> list[np.ndarray]:
         """The inputs a game's first plan also starts from (with ``directions``): full input one way
@@ -216,8 +224,11 @@ class BilinearMPC(Policy):
         return stage + float(z[-1] @ self.mpc.P @ z[-1]) + float(np.sum(self.mpc.R * us**2))
 
     def act(self, obs):
-        z0 = self._z0 = self.model.lift_obs(self.task.read(obs, self.reading))
-        u = self._plan(z0)
+        x = self.task.read(obs, self.reading)
+        if self.estimator is not None:
+            x = self.estimator.update(x, self._u)
+        z0 = self._z0 = self.model.lift_obs(x)
+        u = self._u = self._plan(z0)
         held = self.task.override(obs) if self.override else None
         return self.task.action(u) if held is None else held
 
@@ -261,10 +272,18 @@ class BilinearMPC(Policy):
         return None if z is None else self.task.shown_coordinates(self.model.state_of(z))
 
 
-def dkrc_mpc(model, horizon: int | None = None) -> BilinearMPC:
+def dkrc_mpc(model, horizon: int | None = None, estimator=None) -> BilinearMPC:
     """``dkrc-mpc`` (and ``dkrc-linear-mpc``): MPC on the lifted model by iterative LQR, from both
-    directions at a game's start (chosen on the development games, chapter 3)."""
-    return BilinearMPC(model, horizon, planner="ilqr", directions=True)
+    directions at a game's start (chosen on the development games, chapter 3); with ``estimator``,
+    planned from its estimate (:class:`BilinearMPC`)."""
+    return BilinearMPC(model, horizon, planner="ilqr", directions=True, estimator=estimator)
+
+
+def dkrc_mpc_kalman(model, horizon: int | None = None) -> BilinearMPC:
+    """``dkrc-mpc-kalman``: ``dkrc-mpc`` planning from the estimate of an extended Kalman filter on its
+    learned model (:class:`~dkrc_lib.control.estimate.ModelKalman`, the variances
+    :data:`~dkrc_lib.control.estimate.CHOSEN`), put back on the unit circle after each reading."""
+    return dkrc_mpc(model, horizon, ModelKalman(model, **CANDIDATES[CHOSEN], project=unit_circle))
 
 
 class LocalMPC(Policy):
