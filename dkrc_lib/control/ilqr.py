@@ -169,7 +169,7 @@ def _feedback(step, z, u, k, K, a, umax):
 
 
 def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, tol: float = 1e-3,
-         reg: float = 1e-6, steps=(1.0, 0.5, 0.25, 0.125, 0.0625), step=None) -> Plan:
+         reg: float = 1e-6, steps=(1.0, 0.5, 0.25, 0.125, 0.0625)) -> Plan:
     """Plan from ``z0`` by iterative LQR, starting from the inputs ``u_init`` (H, m).
 
     Parameters
@@ -186,10 +186,8 @@ def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, to
         Terminal weight (n, n), input weights (m,), bounds (m,) and output map (p, n).
     iterations, tol
         At most ``iterations`` backward passes; stop when no input moved by more than ``tol``.
-    step
-        The model's step to roll out with, if not ``model.step`` (e.g. a faster one, same map).
     """
-    step = model.step if step is None else step
+    step = model.step
     N = getattr(model, "N", None)
     bilinear = None  # a one-input bilinear model: the compiled forward pass
     if N is not None and np.shape(N)[0] == 1 and np.shape(model.B)[1] == 1:

@@ -243,7 +243,7 @@ class BilinearMPC(Policy):
             return self.mpc.solve_ltv(z0, As, Bs, cs, stage)
         first, started = self.mpc.plan_u is None, time.perf_counter()
         plan = partial(ilqr, self.model, z0, cost=self.trajectory_cost, stage=self._stage, P=self.mpc.P,
-                       R=self.mpc.R, umax=self.mpc.umax, C=self.model.C_z, tol=self.tol, step=self._step)
+                       R=self.mpc.R, umax=self.mpc.umax, C=self.model.C_z, tol=self.tol)
         if first and self.directions:  # a few iterations from every guess, then the cheapest refined
             tried = [plan(u0, iterations=self.iterations)
                      for u0 in [self.nominal_inputs(), *self.first_guesses(z0)]]
@@ -279,11 +279,13 @@ def dkrc_mpc(model, horizon: int | None = None, estimator=None) -> BilinearMPC:
     return BilinearMPC(model, horizon, planner="ilqr", directions=True, estimator=estimator)
 
 
-def dkrc_mpc_kalman(model, horizon: int | None = None) -> BilinearMPC:
+def dkrc_mpc_kalman(model, horizon: int | None = None, variances: dict | None = None) -> BilinearMPC:
     """``dkrc-mpc-kalman``: ``dkrc-mpc`` planning from the estimate of an extended Kalman filter on its
-    learned model (:class:`~dkrc_lib.control.estimate.ModelKalman`, the variances
-    :data:`~dkrc_lib.control.estimate.CHOSEN`), put back on the unit circle after each reading."""
-    return dkrc_mpc(model, horizon, ModelKalman(model, **CANDIDATES[CHOSEN], project=unit_circle))
+    learned model (:class:`~dkrc_lib.control.estimate.ModelKalman`), put back on the unit circle
+    after each reading; ``variances`` (``process``, ``reading``) are those of
+    :data:`~dkrc_lib.control.estimate.CHOSEN` by default."""
+    variances = CANDIDATES[CHOSEN] if variances is None else variances
+    return dkrc_mpc(model, horizon, ModelKalman(model, **variances, project=unit_circle))
 
 
 class LocalMPC(Policy):

@@ -30,9 +30,9 @@ from ..config import check_choice
 from ..envs import (COST_THETA, COST_THETADOT, COST_TORQUE, FLIGHT_GOAL, GOAL_OBS, LANDER_GOAL, actions_from_inputs,
                     check_lander_obs, flight_obs, make_lander, make_pendulum, obs_to_state, unit_circle)
 from ..models.costs import OBS_Q, angle_stage_cost
-from .policy import READINGS, check_obs, read_obs
+from .policy import READINGS, check_obs, on_circle
 
-__all__ = ["Task", "PENDULUM", "LANDER", "LANDER_FLIGHT", "TASKS", "LANDER_HORIZON", "LANDER_Q", "LANDER_R",
+__all__ = ["Task", "PENDULUM", "LANDER", "LANDER_FLIGHT", "LANDER_HORIZON", "LANDER_Q", "LANDER_R",
            "MPC_HORIZON"]
 
 MPC_HORIZON = 30
@@ -85,10 +85,6 @@ class Task:
     _on_manifold: Callable[[np.ndarray], np.ndarray] | None = field(default=None, repr=False)
 
     # -- observations ------------------------------------------------------------------------
-    def check_obs(self, obs) -> np.ndarray:
-        """``obs`` as a float vector of the environment's shape, else a ``ValueError`` naming it."""
-        return self._check(obs)
-
     def read(self, obs, reading: str = "projected") -> np.ndarray:
         """The model's coordinates of an observation. ``reading`` (:data:`~dkrc_lib.control.policy.READINGS`)
         says whether a measured angle is read on its circle (``"projected"``) or as it came
@@ -154,7 +150,7 @@ def _pendulum() -> Task:
     return Task("pendulum", obs, act, obs, GOAL_OBS.copy(), OBS_Q, np.full(act, COST_TORQUE), high, MPC_HORIZON,
                 "riccati", obs, ("angle", "obs"), _coordinates=lambda x: x, _check=check_obs,
                 _action=lambda u: np.clip(u, -high, high).astype(np.float32),
-                _on_manifold=lambda x: read_obs(x, "projected"))
+                _on_manifold=on_circle)
 
 
 def _padded(Q, size) -> np.ndarray:
@@ -185,5 +181,3 @@ def _landers() -> tuple[Task, Task]:
 
 PENDULUM = _pendulum()
 LANDER, LANDER_FLIGHT = _landers()
-TASKS = {t.name: t for t in (PENDULUM, LANDER, LANDER_FLIGHT)}
-"""The tasks by name."""
