@@ -15,26 +15,37 @@ def table_rows(page: str) -> list[list[str]]:
     return [[_html.unescape(_TAG.sub("", cell)).strip() for cell in _CELL.findall(row)] for row in _ROW.findall(page)]
 
 
-_VERDICT = re.compile(r'<span class="verdict-tag"[^>]*>(.*?)</span>', re.S)
+_VERDICT = re.compile(r'<span class="verdict-tag" data-method="([^"]*)"[^>]*>(.*?)</span>', re.S)
 _INTERVAL = re.compile(r'<div class="verdict-interval">(.*?)</div>', re.S)
+_CLAIM = re.compile(r'<td class="claim-id">(.*?)</td>', re.S)
+_CELLS = re.compile(r'<td\b[^>]*>(.*?)</td>', re.S)
 
 
-def report_rows(page: str) -> list[tuple[str, str, list[str]]]:
-    """``(verdict, claim id, intervals)`` of every row of the report's ledger table."""
+def _text(x: str) -> str:
+    return _html.unescape(_TAG.sub("", x)).strip()
+
+
+def report_rows(page: str) -> list[tuple[str, str, str, list[str]]]:
+    """``(claim id, method, verdict, intervals)`` of every verdict of the report's ledger table
+    (method "" for a claim about no method)."""
     out = []
     for row in _ROW.findall(page):
-        cells = _CELL.findall(row)
-        tag = _VERDICT.search(cells[0]) if cells else None
-        if tag is None or len(cells) < 2:
+        claim = _CLAIM.search(row)
+        if claim is None:
             continue
-        text = lambda x: _html.unescape(_TAG.sub("", x)).strip()  # noqa: E731
-        out.append((text(tag.group(1)), text(cells[1]), [text(i) for i in _INTERVAL.findall(cells[0])]))
+        for cell in _CELLS.findall(row):
+            for entry in cell.split("<hr>"):
+                tag = _VERDICT.search(entry)
+                if tag is not None:
+                    out.append((_text(claim.group(1)), tag.group(1), _text(tag.group(2)),
+                                [_text(i) for i in _INTERVAL.findall(entry)]))
     return out
 
 
-def missing_ledger_rows(frame, page: str) -> list[tuple[str, str]]:
-    """The ``(claim id, verdict)`` pairs of a ledger frame that no row of the report shows: a row
-    shows a pair when its verdict tag is exactly the verdict (so "reproduced" is not found in a
-    row that says "not reproduced") and its claim-id cell is the id."""
-    shown = {(verdict, claim_id) for verdict, claim_id, _ in report_rows(page)}
-    return [(c, v) for c, v in zip(frame["id"], frame["verdict"]) if (v, c) not in shown]
+def missing_ledger_rows(frame, page: str) -> list[tuple[str, str, str]]:
+    """The ``(claim id, method, verdict)`` of a ledger frame that no verdict of the report shows: a
+    verdict shows one when its tag is exactly the verdict (so "reproduced" is not found in a tag
+    that says "not reproduced"), its method is the method, and its row is the claim's."""
+    shown = {(c, m, v) for c, m, v, _ in report_rows(page)}
+    methods = [m if isinstance(m, str) else "" for m in frame["method"]]  # None (or NaN) for no method
+    return [(c, m, v) for c, m, v in zip(frame["id"], methods, frame["verdict"]) if (c, m, v) not in shown]

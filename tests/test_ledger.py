@@ -19,6 +19,17 @@ def test_ledger_refuses_unknown_claims_and_verdicts(data_dir):
         led.record("el-eom", "y", "partly")
     with pytest.raises(ValueError, match="unknown profile 'fast'"):
         ledger.Ledger("01_euler_lagrange", "fast")
+    with pytest.raises(ValueError, match="claim 'el-eom' is about no method"):
+        led.record("el-eom", "x", "reproduced", method="paper")
+    about = ledger.Ledger("03_dkrc_control", "quick")
+    with pytest.raises(ValueError, match="is about a method: record it with method= one of"):
+        about.record("dkrc-samples", "x", "reproduced")
+    with pytest.raises(ValueError, match="is about a method"):
+        about.record("dkrc-samples", "x", "reproduced", method="best")
+    about.record("dkrc-samples", "x", "reproduced", method="paper")
+    about.record("dkrc-samples", "y", "partly", method="working")
+    with pytest.raises(ValueError, match="already recorded for method 'working'"):
+        about.record("dkrc-samples", "y", "partly", method="working")
     assert ledger.VERDICTS == ("reproduced", "partly", "inconclusive", "not reproduced", "not yet tested")
 
 
@@ -30,11 +41,15 @@ def test_ledger_round_trip_and_report(data_dir):
     assert path == data_dir / "results" / "quick" / "ledger" / "01_euler_lagrange.json"
     assert list(led.frame()["claim_id"]) == ["el-eom", "pcc-printed"]
     frame = ledger.report_frame("quick")
-    assert list(frame["id"]) == [c["id"] for c in paper.claims()]  # every claim once, in the registry's order
+    # every claim in the registry's order, once per method it is judged on
+    expected = [c["id"] for c in paper.claims() for _ in (ledger.METHODS if c.get("methods") else [None])]
+    assert list(frame["id"]) == expected
     by_id = frame.set_index("id")
     assert by_id.loc["el-eom", "verdict"] == "reproduced" and by_id.loc["el-eom", "evidence"] == "01_euler_lagrange"
     assert by_id.loc["pcc-printed", "note"] == "rounding"
-    assert by_id.loc["robust-noise", "verdict"] == "not yet tested" and pd.isna(by_id.loc["robust-noise", "evidence"])
+    noise = frame[frame["id"] == "robust-noise"]
+    assert list(noise["method"]) == ["paper", "working"] and set(noise["verdict"]) == {"not yet tested"}
+    assert noise["evidence"].isna().all()
     # another profile's build sees none of it, and a chapter filter leaves the rows out
     assert set(ledger.report_frame("paper")["verdict"]) == {"not yet tested"}
     assert set(ledger.report_frame("quick", chapters=["02_dkrc_model"])["verdict"]) == {"not yet tested"}
@@ -56,18 +71,34 @@ def test_a_new_run_replaces_the_chapters_rows(data_dir):
 def test_a_claim_recorded_by_two_chapters_has_two_rows(data_dir):
     for chapter, verdict in (("03_dkrc_control", "partly"), ("05_strategies", "reproduced")):
         led = ledger.Ledger(chapter, "quick")
-        led.record("dkrc-all-starts", verdict, verdict)
+        led.record("dkrc-all-starts", verdict, verdict, method="working")
         led.save()
     rows = ledger.report_frame("quick").query("id == 'dkrc-all-starts'")
-    assert list(zip(rows["evidence"], rows["verdict"])) == [("03_dkrc_control", "partly"),
-                                                            ("05_strategies", "reproduced")]
+    assert list(zip(rows["method"], rows["evidence"].fillna(""), rows["verdict"])) == [
+        ("paper", "", "not yet tested"), ("working", "03_dkrc_control", "partly"),
+        ("working", "05_strategies", "reproduced")]
 
 
-def test_rendered_rows_show_each_claim_with_its_verdict_and_intervals(data_dir):
+def test_the_counts_take_each_method_once():
+    frame = pd.DataFrame({
+        "id": ["a", "b", "b", "b", "c"], "method": ["paper", "paper", "working", "working", None],
+        "verdict": ["reproduced", "not reproduced", "partly", "reproduced", "reproduced"]})
+    counts = ledger.verdict_counts(frame)
+    assert list(counts.index) == list(ledger.VERDICTS)
+    assert counts["the paper's method"].to_dict() == {"reproduced": 1, "partly": 0, "inconclusive": 0,
+                                                      "not reproduced": 1, "not yet tested": 0}
+    assert counts["the working method"]["partly"] == 1 and counts["the working method"].sum() == 1  # first row
+    assert counts["claims about no method"]["reproduced"] == 1
+
+
+def test_rendered_rows_show_each_claim_with_both_verdicts_and_intervals(data_dir):
+    from dkrc_lib.book import verdicts
+
     led = ledger.Ledger("01_euler_lagrange", "quick")
     led.record("el-eom", "derived <= paper & more", "reproduced")
-    led.record("pcc-printed", "r = 0.89", "inconclusive", note="off",
+    led.record("pcc-learned", "r = 0.89", "inconclusive", note="off", method="paper",
                intervals=["r: 0.89 [0.85, 0.93] (95% bootstrap, 5 seeds x 100 games)"])
+    led.record("pcc-learned", "r = 0.97", verdicts.judge(**{"high": "holds", "beyond I": "fails"}), method="working")
     with pytest.raises(TypeError, match="intervals must be a sequence of strings"):
         led.record("zoh-matrices", "x", "partly", intervals="one string")
     led.save()
@@ -75,29 +106,34 @@ def test_rendered_rows_show_each_claim_with_its_verdict_and_intervals(data_dir):
     page = pages.report_table_html(frame)
     assert '<a href="01_euler_lagrange.html">01_euler_lagrange</a>' in page
     assert "derived &lt;= paper &amp; more" in page  # measured text is escaped
-    rows = {claim_id: (verdict, intervals) for verdict, claim_id, intervals in report_rows(page)}
-    assert rows["el-eom"] == ("reproduced", [])
-    assert rows["pcc-printed"] == ("inconclusive", [
+    rows = {(claim_id, method): (verdict, intervals) for claim_id, method, verdict, intervals in report_rows(page)}
+    assert rows[("el-eom", "")] == ("reproduced", [])
+    assert rows[("pcc-learned", "paper")] == ("inconclusive", [
         "r: 0.89 [0.85, 0.93] (95% bootstrap, 5 seeds x 100 games)"])
-    assert rows["zoh-matrices"] == ("not yet tested", [])
+    assert rows[("pcc-learned", "working")] == ("partly", [])
+    assert "high: <em>holds</em>" in page and "beyond I: <em>fails</em>" in page  # the parts are shown
+    assert rows[("zoh-matrices", "")] == ("not yet tested", [])
+    assert rows[("robust-noise", "paper")] == rows[("robust-noise", "working")] == ("not yet tested", [])
     assert missing_ledger_rows(frame, page) == []
 
 
 def test_the_report_check_can_fail():
-    frame = pd.DataFrame({"id": ["el-eom", "pcc-printed"], "verdict": ["reproduced", "partly"]})
-    tag = '<span class="verdict-tag">{}</span>'
-    page = (f"<table><tr><td>{tag.format('not reproduced')}</td><td>el-eom</td></tr>"
-            f"<tr><td>{tag.format('partly')}</td><td>pcc-printed</td></tr>"
-            f"<tr><td>{tag.format('reproduced')}</td><td>x</td></tr></table>")
+    frame = pd.DataFrame({"id": ["el-eom", "pcc-learned", "pcc-learned"], "method": [None, "paper", "working"],
+                          "verdict": ["reproduced", "partly", "partly"]})
+    tag = '<span class="verdict-tag" data-method="{}">{}</span>'
+    page = (f'<table><tr><td class="claim-id">el-eom</td><td>{tag.format("", "not reproduced")}</td></tr>'
+            f'<tr><td class="claim-id">pcc-learned</td><td>{tag.format("paper", "partly")}</td>'
+            f'<td>{tag.format("working", "reproduced")}</td></tr>'
+            f'<tr><td class="claim-id">x</td><td>{tag.format("", "reproduced")}</td></tr></table>')
     # "reproduced" is a substring of "not reproduced" and appears in another row: neither counts
-    assert missing_ledger_rows(frame, page) == [("el-eom", "reproduced")]
-    assert missing_ledger_rows(frame, "") == [("el-eom", "reproduced"), ("pcc-printed", "partly")]
+    assert missing_ledger_rows(frame, page) == [("el-eom", "", "reproduced"), ("pcc-learned", "working", "partly")]
+    assert len(missing_ledger_rows(frame, "")) == 3
 
 
 def _record(profile, verdicts):
     led = ledger.Ledger("03_dkrc_control", profile)
     for claim_id, verdict in verdicts.items():
-        led.record(claim_id, "m", verdict)
+        led.record(claim_id, "m", verdict, method=None if claim_id == "el-mpc-range" else "working")
     led.save()
 
 
@@ -108,6 +144,7 @@ def test_two_builds_agree_unless_a_firm_verdict_flips(data_dir, capsys):
     _record("paper-alt-seeds", {"dkrc-all-starts": "partly", "dkrc-samples": "partly", "el-mpc-range": "reproduced"})
     table = ledger.compare_builds("paper", "paper-alt-seeds")
     assert list(table["claim_id"]) == ["dkrc-all-starts", "dkrc-samples", "el-mpc-range"]
+    assert list(table["method"]) == ["working", "working", ""]
     assert table["agree"].all()
     assert cli.main(["ledger-check", "paper", "paper-alt-seeds"]) == 0
     _record("paper-alt-seeds", {"dkrc-all-starts": "not reproduced", "dkrc-samples": "partly",

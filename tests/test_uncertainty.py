@@ -53,15 +53,26 @@ def test_the_wilson_interval_of_a_share_of_seeds():
     assert "(95% Wilson, 5 seeds)" in iv.describe("seeds solving all starts")
 
 
-def test_verdicts_from_outcomes():
+def test_verdicts_from_outcomes_of_the_parts():
     assert U.verdict("holds", "holds") == "reproduced"
     assert U.verdict("holds", "inconclusive") == "inconclusive"
-    assert U.verdict("fails", "holds") == "not reproduced"
-    assert U.verdict("fails", partly=["holds"]) == "partly"
-    assert U.verdict("fails", partly=["inconclusive"]) == "inconclusive"
-    assert U.verdict("fails", partly=["fails"]) == "not reproduced"
+    assert U.verdict("fails", "holds") == "partly"  # part of the claim holds
+    assert U.verdict("fails", "inconclusive") == "inconclusive"  # partly, or not at all
+    assert U.verdict("fails", "fails") == "not reproduced"
+    assert U.verdict("fails", "holds", "inconclusive") == "partly"
     with pytest.raises(ValueError, match="outcome must be one of"):
         U.verdict("maybe")
+    with pytest.raises(ValueError, match="at least one outcome"):
+        U.verdict()
+
+
+def test_a_two_sided_comparison():
+    iv = U.Interval(0.2, 0.15, 0.25, 10, 1, "bootstrap")
+    assert U.within(iv, 0.1, 0.3) == "holds"
+    assert U.within(iv, 0.3, 0.5) == "fails" and U.within(iv, 0.0, 0.1) == "fails"
+    assert U.within(iv, 0.2, 0.5) == "inconclusive"
+    with pytest.raises(ValueError, match="low <= high"):
+        U.within(iv, 0.5, 0.1)
 
 
 def test_bad_input_is_refused():

@@ -20,7 +20,7 @@ from ..reads import record_read
 from ..paths import results_dir
 from ..profiles import get_profile
 
-__all__ = ["VERDICTS", "Ledger", "load_rows", "report_frame", "compare_builds"]
+__all__ = ["VERDICTS", "METHODS", "Ledger", "load_rows", "report_frame", "verdict_counts", "compare_builds"]
 
 VERDICTS = ("reproduced", "partly", "inconclusive", "not reproduced", "not yet tested")
 """*inconclusive*: the interval of the statistic a verdict rests on straddles its threshold
@@ -47,9 +47,14 @@ class Ledger:
         self.profile = get_profile(profile).name
         self.rows: list[dict] = []
 
-    def record(self, claim_id: str, measured: str, verdict: str, note: str = "", intervals=()) -> None:
+    def record(self, claim_id: str, measured: str, verdict, note: str = "", intervals=(),
+               method: str | None = None) -> None:
         """Record what was measured for ``claim_id`` and the verdict.
 
+        ``verdict`` is a :class:`~dkrc_lib.book.verdicts.Judgement` (its parts are kept and shown)
+        or one of :data:`VERDICTS`. A claim about a method (one with ``methods`` in the registry)
+        is recorded once per method: ``method`` is ``"paper"`` (the method as the paper states
+        it) or ``"working"`` (the book's working method); a claim about no method takes none.
         ``intervals`` are the lines (:meth:`~dkrc_lib.evaluate.uncertainty.Interval.describe`)
         of the intervals over training seeds and games that the verdict rests on; the report
         shows them beside the verdict.
@@ -59,18 +64,27 @@ class Ledger:
         KeyError
             If the claim is not in the registry.
         ValueError
-            If the verdict is not one of :data:`VERDICTS`, or the claim was
-            already recorded by this chapter.
+            If the verdict is not one of :data:`VERDICTS`, the method is not one the claim
+            judges, or the claim was already recorded for that method by this chapter.
         """
-        paper.claim(claim_id)
+        entry = paper.claim(claim_id)
+        methods = entry.get("methods", {})
+        if methods and method not in methods:
+            raise ValueError(f"claim {claim_id!r} is about a method: record it with method= one of "
+                             f"{sorted(methods)}, got {method!r}")
+        if not methods and method is not None:
+            raise ValueError(f"claim {claim_id!r} is about no method: record it without method=, got {method!r}")
+        parts = dict(getattr(verdict, "parts", {}))
+        verdict = getattr(verdict, "verdict", verdict)
         if verdict not in VERDICTS:
             raise ValueError(f"verdict must be one of {VERDICTS}, got {verdict!r}")
-        if any(r["claim_id"] == claim_id for r in self.rows):
-            raise ValueError(f"claim {claim_id!r} already recorded by {self.chapter}")
+        if any(r["claim_id"] == claim_id and r.get("method") == method for r in self.rows):
+            which = f" for method {method!r}" if method else ""
+            raise ValueError(f"claim {claim_id!r} already recorded{which} by {self.chapter}")
         if isinstance(intervals, str) or not all(isinstance(i, str) for i in intervals):
             raise TypeError("intervals must be a sequence of strings (Interval.describe(...))")
-        self.rows.append({"claim_id": claim_id, "measured": str(measured), "verdict": verdict, "note": note,
-                          "intervals": list(intervals)})
+        self.rows.append({"claim_id": claim_id, "method": method, "measured": str(measured), "verdict": verdict,
+                          "parts": parts, "note": note, "intervals": list(intervals)})
 
     def save(self) -> Path:
         """Write this chapter's rows (atomically); returns the file."""
@@ -103,36 +117,61 @@ def load_rows(profile: str, chapters: list[str] | None = None) -> list[dict]:
     return rows
 
 
+METHODS = ("paper", "working")
+"""The two methods a claim about a method is judged on: as the paper states it, and the book's working one."""
+
+
 def report_frame(profile: str, chapters: list[str] | None = None) -> pd.DataFrame:
-    """The whole ledger: every claim of the registry, with its rows or "not yet tested"."""
-    recorded: dict[str, list[dict]] = {}
+    """The whole ledger: every claim of the registry, one row per method it is judged on (both
+    of :data:`METHODS` for a claim about a method, one row with ``method`` None otherwise), with
+    what was recorded or "not yet tested"; a (claim, method) recorded by two chapters has a row
+    for each."""
+    recorded: dict[tuple, list[dict]] = {}
     for row in load_rows(profile, chapters):
-        recorded.setdefault(row["claim_id"], []).append(row)
+        recorded.setdefault((row["claim_id"], row.get("method")), []).append(row)
     out = []
     for c in paper.claims():
-        rows = recorded.get(c["id"]) or [
-            {"measured": "", "verdict": "not yet tested", "note": "", "chapter": None, "intervals": []}
-        ]
-        for r in rows:
-            out.append(
-                {
-                    "id": c["id"],
-                    "section": c["section"],
-                    "claim": c["claim"],
-                    "paper": c["paper_value"],
-                    "measured": r["measured"],
-                    "verdict": r["verdict"],
-                    "note": r["note"],
-                    "intervals": list(r.get("intervals", [])),
-                    "evidence": r["chapter"],
-                }
-            )
+        methods = c.get("methods", {})
+        for method in (METHODS if methods else (None,)):
+            rows = recorded.get((c["id"], method)) or [
+                {"measured": "", "verdict": "not yet tested", "note": "", "chapter": None, "intervals": [],
+                 "parts": {}}
+            ]
+            for r in rows:
+                out.append(
+                    {
+                        "id": c["id"],
+                        "section": c["section"],
+                        "claim": c["claim"],
+                        "paper": c["paper_value"],
+                        "method": method,
+                        "judged": methods.get(method, "") if method else "",
+                        "measured": r["measured"],
+                        "verdict": r["verdict"],
+                        "parts": dict(r.get("parts", {})),
+                        "note": r["note"],
+                        "intervals": list(r.get("intervals", [])),
+                        "evidence": r["chapter"],
+                    }
+                )
     return pd.DataFrame(out)
+
+
+def verdict_counts(frame: pd.DataFrame) -> pd.DataFrame:
+    """How many claims have each verdict, for the paper's method, for the working method, and
+    for the claims about no method (columns), counting each (claim, method) once, with the
+    verdict of the first chapter that recorded it."""
+    first = frame.drop_duplicates(["id", "method"], keep="first")
+    column = first["method"].map({"paper": "the paper's method", "working": "the working method"}).fillna(
+        "claims about no method")
+    table = pd.crosstab(first["verdict"], column).reindex(index=list(VERDICTS), fill_value=0)
+    cols = ["the paper's method", "the working method", "claims about no method"]
+    return table.reindex(columns=cols, fill_value=0).rename_axis(index="verdict", columns=None)
 
 
 def compare_builds(profile_a: str, profile_b: str) -> pd.DataFrame:
     """The verdicts of two builds side by side, e.g. on disjoint training seeds (``paper`` and
-    ``paper-alt-seeds``): one row per (claim, chapter) that both builds tested.
+    ``paper-alt-seeds``): one row per (claim, method, chapter) that both builds tested.
 
     ``agree`` is true when the verdicts are equal or one of them is *inconclusive* (an interval
     that straddles its threshold does not contradict a firm verdict); a firm verdict that
@@ -145,10 +184,10 @@ def compare_builds(profile_a: str, profile_b: str) -> pd.DataFrame:
     """
     frames = {}
     for p in (profile_a, profile_b):
-        rows = [r for r in load_rows(p) if r["verdict"] != "not yet tested"]
+        rows = [{**r, "method": r.get("method") or ""} for r in load_rows(p) if r["verdict"] != "not yet tested"]
         if not rows:
             raise ValueError(f"the {get_profile(p).name} build has recorded no verdict: run its chapters first")
-        frames[p] = pd.DataFrame(rows).set_index(["claim_id", "chapter"])["verdict"]
+        frames[p] = pd.DataFrame(rows).set_index(["claim_id", "method", "chapter"])["verdict"]
     both = pd.concat([frames[profile_a].rename(f"verdict ({profile_a})"),
                       frames[profile_b].rename(f"verdict ({profile_b})")], axis=1, join="inner")
     a, b = both.iloc[:, 0], both.iloc[:, 1]

@@ -73,27 +73,59 @@ _VERDICT_COLOURS = {"reproduced": "#d9f2d9", "partly": "#fff2cc", "inconclusive"
                     "not reproduced": "#f8d7da", "not yet tested": "#eeeeee"}
 
 
-def report_table_html(frame: pd.DataFrame, link_suffix: str = ".html") -> str:
-    """The reproduction report's ledger as an HTML table that fits a page 1280 px wide: the verdict
-    first, then the claim's id, the claim (with its section), the paper's value, what was measured
-    (with its note) and the chapter that measured it (linked); under the verdict, the intervals over
-    training seeds and games it rests on; long texts wrap (``table.ledger`` in
-    the book's style sheet)."""
+def _verdict_cell(rows: list, link_suffix: str) -> str:
+    """One method's verdict(s) of a claim: the tag, what it judged, the parts, the intervals, what
+    was measured, the note, the chapter."""
     from html import escape
 
-    columns = [("verdict", "verdict"), ("id", "claim id"), ("claim", "claim (section of the paper)"),
-               ("paper", "the paper"), ("measured", "measured in this build"), ("evidence", "evidence")]
+    out = []
+    for row in rows:
+        colour = _VERDICT_COLOURS[row.verdict]
+        method = escape(row.method or "")
+        html = f'<span class="verdict-tag" data-method="{method}" style="background:{colour}">{escape(row.verdict)}</span>'
+        if row.judged:
+            html += f' <span class="verdict-judged">{escape(row.judged)}</span>'
+        parts = row.parts or {}
+        if parts:
+            html += '<ul class="verdict-parts">' + "".join(
+                f"<li>{escape(p)}: <em>{escape(o)}</em></li>" for p, o in parts.items()) + "</ul>"
+        html += "".join(f'<div class="verdict-interval">{escape(i)}</div>' for i in (row.intervals or []))
+        if row.measured:
+            html += f'<div class="verdict-measured">{escape(row.measured)}</div>'
+        if row.note:
+            html += f'<div class="verdict-note"><em>{escape(row.note)}</em></div>'
+        if row.evidence:
+            html += f'<div class="verdict-evidence"><a href="{escape(row.evidence)}{link_suffix}">{escape(row.evidence)}</a></div>'
+        out.append(html)
+    return "<hr>".join(out)
+
+
+def report_table_html(frame: pd.DataFrame, link_suffix: str = ".html") -> str:
+    """The reproduction report's ledger as an HTML table that fits a page 1280 px wide: one row per
+    claim, with its id, the claim (with its section) and the paper's value, then the verdict on the
+    paper's method as the paper states it and on the book's working method (one cell across both
+    for a claim about no method). Each verdict shows what it judged, the outcome of each part of
+    the claim, the intervals over training seeds and games it rests on, what was measured (with
+    its note) and the chapter that measured it (linked); long texts wrap (``table.ledger`` in the
+    book's style sheet)."""
+    from html import escape
+
+    columns = [("id", "claim id"), ("claim", "claim (section of the paper)"), ("paper", "the paper"),
+               ("method", "the paper's method, as it states it"), ("method", "the book's working method")]
     out = ['<table class="ledger">', "<colgroup>" + "".join(f'<col class="{c}">' for c, _ in columns) + "</colgroup>",
            "<thead><tr>" + "".join(f"<th>{escape(h)}</th>" for _, h in columns) + "</tr></thead>", "<tbody>"]
     frame = frame.astype(object).where(frame.notna(), "")
-    for row in frame.itertuples(index=False):
-        evidence = f'<a href="{escape(row.evidence)}{link_suffix}">{escape(row.evidence)}</a>' if row.evidence else ""
-        measured = escape(row.measured) + (f"<br><em>{escape(row.note)}</em>" if row.note else "")
-        colour = _VERDICT_COLOURS[row.verdict]
-        intervals = "".join(f'<div class="verdict-interval">{escape(i)}</div>' for i in (getattr(row, "intervals", None) or []))
-        cells = [f'<span class="verdict-tag" style="background:{colour}">{escape(row.verdict)}</span>{intervals}',
-                 escape(row.id), f"{escape(row.claim)} <em>(§{escape(str(row.section))})</em>",
-                 escape(str(row.paper)), measured, evidence]
-        out.append("<tr>" + "".join(f"<td>{c}</td>" for c in cells) + "</tr>")
+    for claim_id, rows in frame.groupby("id", sort=False):
+        rows = list(rows.itertuples(index=False))
+        first = rows[0]
+        cells = [f'<td class="claim-id">{escape(claim_id)}</td>',
+                 f"<td>{escape(first.claim)} <em>(§{escape(str(first.section))})</em></td>",
+                 f"<td>{escape(str(first.paper))}</td>"]
+        by_method = {m: [r for r in rows if r.method == m] for m in ("paper", "working")}
+        if any(by_method.values()):
+            cells += [f"<td>{_verdict_cell(by_method[m], link_suffix)}</td>" for m in ("paper", "working")]
+        else:
+            cells.append(f'<td colspan="2">{_verdict_cell(rows, link_suffix)}</td>')
+        out.append("<tr>" + "".join(cells) + "</tr>")
     out += ["</tbody>", "</table>"]
     return "\n".join(out)

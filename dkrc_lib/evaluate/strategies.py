@@ -25,7 +25,7 @@ import pandas as pd
 from ..config import check_int
 from ..envs import DT, angle_normalize
 from .analysis import cells_visited
-from .metrics import SUCCESS_ANGLE, settling_step
+from .metrics import settling_step
 from .rollouts import Game
 
 __all__ = [
@@ -112,7 +112,9 @@ def strategy_row(traj: Game, final_steps: int = FINAL_STEPS) -> dict:
         |theta| <= 0.1 rad, |thetadot| <= 0.5 rad/s to the end,
         :func:`~dkrc_lib.evaluate.metrics.settling_step`; ``nan`` if it does not);
         ``mean |u| (N m)`` over the game; ``final |theta| (rad)`` and ``final |u| (N m)``,
-        means over the last ``final_steps`` steps; ``winding`` (:func:`winding`).
+        means over the last ``final_steps`` steps; ``winding`` (:func:`winding`); ``success``,
+        the book's one success test of a pendulum game (upright at each of its last steps,
+        :attr:`~dkrc_lib.evaluate.rollouts.Game.success`).
     """
     final_steps = check_int("final_steps", final_steps)
     step = settling_step(traj.theta, traj.thetadot)
@@ -123,6 +125,7 @@ def strategy_row(traj: Game, final_steps: int = FINAL_STEPS) -> dict:
         "final |theta| (rad)": float(np.abs(traj.theta_wrapped[-final_steps:]).mean()),
         "final |u| (N m)": float(np.abs(traj.u[-final_steps:]).mean()),
         "winding": winding(traj.theta),
+        "success": bool(traj.success),
     }
 
 
@@ -176,7 +179,7 @@ class StrategyComparison:
     final_u: dict
     """Mean over the starts of each method's final ``|u|`` (N m)."""
     upright_at_end: dict
-    """Starts from which each method's final ``|theta|`` is within the success angle (|theta| <= 0.1 rad, as in metrics.success)."""
+    """Starts from which each method's game is a success (the book's one success test, :attr:`Game.success`)."""
 
 
 @dataclass(frozen=True)
@@ -201,7 +204,7 @@ class StartOutcomes:
     final_u: dict
     """Per method, per start: the final ``|u|`` (N m)."""
     upright: dict
-    """Per method, per start: the final ``|theta|`` is within the success angle (|theta| <= 0.1 rad, as in metrics.success)."""
+    """Per method, per start: the game is a success (the book's one success test, :attr:`Game.success`)."""
 
 
 def start_outcomes(table: pd.DataFrame, first: str, second: str, right_starts) -> StartOutcomes:
@@ -248,7 +251,7 @@ def start_outcomes(table: pd.DataFrame, first: str, second: str, right_starts) -
         first_less_torque=(wide[("mean |u| (N m)", first)] < wide[("mean |u| (N m)", second)]).to_numpy(bool),
         final_theta=final,
         final_u={m: wide[("final |u| (N m)", m)].to_numpy(float) for m in (first, second)},
-        upright={m: final[m] <= SUCCESS_ANGLE for m in (first, second)},  # as metrics.success
+        upright={m: wide[("success", m)].to_numpy(bool) for m in (first, second)},
     )
 
 

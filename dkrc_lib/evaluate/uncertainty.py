@@ -31,7 +31,7 @@ import numpy as np
 from ..config import check_int
 
 __all__ = ["Interval", "mean_interval", "difference_interval", "share_interval", "compare", "all_of", "any_of",
-           "verdict",
+           "verdict", "within",
            "N_BOOT", "LEVEL"]
 
 N_BOOT = 4000
@@ -188,22 +188,31 @@ def any_of(*outcomes: str) -> str:
     return "fails" if all(o == "fails" for o in outcomes) else "inconclusive"
 
 
-def verdict(*outcomes: str, partly: Sequence[str] = ()) -> str:
-    """The ledger's verdict from the outcomes of a claim's conditions (:func:`compare`).
+def within(interval: Interval, low: float, high: float) -> str:
+    """Two-sided: ``"holds"`` if the whole interval lies in [low, high], ``"fails"`` if it lies
+    wholly outside it, ``"inconclusive"`` if it straddles an end."""
+    if not low <= high:
+        raise ValueError(f"within needs low <= high, got [{low}, {high}]")
+    if low <= interval.low and interval.high <= high:
+        return "holds"
+    if interval.high < low or interval.low > high:
+        return "fails"
+    return "inconclusive"
 
-    *reproduced* if every condition holds; *inconclusive* if none fails and one is
-    inconclusive; otherwise *partly* if every condition of ``partly`` (the outcomes of a
-    weaker reading, e.g. on a named variant) holds, *inconclusive* if none of them fails,
-    and *not reproduced* else.
+
+def verdict(*outcomes: str) -> str:
+    """The ledger's verdict from the outcomes of the parts of one claim (:func:`compare`).
+
+    *reproduced* if every part holds; *inconclusive* if none fails and one is inconclusive;
+    *partly* if one part fails and another holds (part of the claim holds); *not reproduced* if
+    every part fails; *inconclusive* if one fails, none holds and one is inconclusive (the claim
+    may be partly or not at all reproduced).
     """
-    _checked((*outcomes, *partly), allow_empty=True)
+    outcomes = _checked(outcomes)
     if all(o == "holds" for o in outcomes):
         return "reproduced"
     if "fails" not in outcomes:
         return "inconclusive"
-    if partly:
-        if all(o == "holds" for o in partly):
-            return "partly"
-        if "fails" not in partly:
-            return "inconclusive"
-    return "not reproduced"
+    if "holds" in outcomes:
+        return "partly"
+    return "inconclusive" if "inconclusive" in outcomes else "not reproduced"

@@ -1,0 +1,247 @@
+"""The rule of each claim: what a chapter measured in, a verdict out.
+
+One function per claim of ``data/paper/claims.json``, named after it (``el-eom`` ->
+:func:`el_eom`). A rule splits its claim into *parts* (what the paper says, one statement each),
+decides each part by comparing a measurement, or the 95% interval of one over training seeds and
+games (:mod:`dkrc_lib.evaluate.uncertainty`), with a threshold of the claim's registry entry
+(:func:`threshold`, each with its reason), and returns a :class:`Judgement`: the parts' outcomes
+and the verdict :func:`~dkrc_lib.evaluate.uncertainty.verdict` gives them (*reproduced* when every
+part holds, *partly* when one holds and another fails, *not reproduced* when all fail,
+*inconclusive* when an interval that straddles its threshold leaves it open).
+
+A claim about a method is judged once per method (the paper's method as it states it, and the
+book's working method): the chapter calls the same rule with each method's measurements and
+records both (:meth:`~dkrc_lib.book.ledger.Ledger.record`, ``method=``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from .. import paper
+from ..evaluate import uncertainty as U
+from ..evaluate.uncertainty import Interval
+
+__all__ = ["Judgement", "threshold", "judge", "el_eom", "zoh_matrices", "torque_one_move", "pcc_printed",
+           "pcc_learned", "dkrc_b_matrix", "dkrc_samples", "all_starts", "dkrc_exact_upright",
+           "mpc_plan_followed", "el_mpc_range", "dkrc_vs_el_time", "most_games", "ddpg_not_exact",
+           "dkrc_less_training", "deployment_patterns", "energy_lower", "robust_noise", "lunar_lander",
+           "lander_plan_followed", "RULES"]
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """A claim's verdict and the outcome (holds, fails, inconclusive) of each of its parts."""
+
+    verdict: str
+    parts: dict[str, str] = field(default_factory=dict)
+
+    def describe(self) -> str:
+        """The parts and their outcomes, one clause each (for the ledger's note)."""
+        return "; ".join(f"{p}: {o}" for p, o in self.parts.items())
+
+
+def threshold(claim_id: str, name: str) -> float:
+    """The threshold ``name`` of a claim, from its registry entry.
+
+    Raises
+    ------
+    KeyError
+        If the claim, or the threshold, is not in the registry.
+    """
+    thresholds = paper.claim(claim_id).get("thresholds", {})
+    if name not in thresholds:
+        raise KeyError(f"claim {claim_id!r} has no threshold {name!r}; it has {sorted(thresholds)}")
+    return thresholds[name]["value"]
+
+
+def judge(**parts: str) -> Judgement:
+    """The judgement of a claim from its parts' outcomes (keyword: the part, value: its outcome)."""
+    return Judgement(U.verdict(*parts.values()), dict(parts))
+
+
+def _holds(flag: bool) -> str:
+    return "holds" if flag else "fails"
+
+
+# chapter 1: the Euler-Lagrange model
+
+def el_eom(derived_is_paper: bool, max_step_gap: float) -> Judgement:
+    """The derived equation of motion equals the paper's, and Gymnasium steps by it (the largest
+    gap of one step below the tolerance)."""
+    return judge(**{"the derived equation is the paper's": _holds(derived_is_paper),
+                    "Gymnasium steps by it": _holds(max_step_gap < threshold("el-eom", "step_tolerance"))})
+
+
+def zoh_matrices(a_agrees: bool, b_agrees: bool) -> Judgement:
+    """Every printed entry of A_d, and of B_d, equals the ZOH of eq. ODE within printed precision."""
+    return judge(**{"A_d as printed": _holds(a_agrees), "B_d as printed": _holds(b_agrees)})
+
+
+def torque_one_move(closest_deg: float, holding_limit_deg: float) -> Judgement:
+    """Full torque cannot hold the pendulum at every angle (the static limit is below 180 deg), and
+    full torque from rest at the bottom stays farther than ``margin_deg`` from upright."""
+    return judge(**{"the limit cannot hold every angle": _holds(holding_limit_deg < 180.0),
+                    "one move does not raise it": _holds(closest_deg > threshold("torque-one-move", "margin_deg"))})
+
+
+def pcc_printed(r_low: float, r_high: float, printed_r: float) -> Judgement:
+    """The printed matrices give the printed r: ``printed_r`` lies in the range of r that the
+    matrices' rounding allows."""
+    return judge(**{"the printed matrices give the printed r": _holds(r_low <= printed_r <= r_high)})
+
+
+# chapter 2: the learned model
+
+def pcc_learned(r: Interval, r_identity: float) -> Judgement:
+    """A learned A[:3,:3] is highly correlated with A_d (above ``high_r``), and more than the
+    identity matrix is (by ``identity_margin``): only then is the correlation evidence of learned
+    dynamics."""
+    return judge(**{"highly correlated": U.compare(r, threshold("pcc-learned", "high_r")),
+                    "more than the identity": U.compare(r, r_identity + threshold("pcc-learned", "identity_margin"))})
+
+
+def dkrc_b_matrix(authority_ratio: Interval, error: Interval) -> Judgement:
+    """The input authority of the learned model over the Euler-Lagrange model's is within
+    ``authority_factor`` either way (two-sided), and its error ``horizon_steps`` ahead is below
+    ``prediction_bound``."""
+    factor = threshold("dkrc-b-matrix", "authority_factor")
+    return judge(**{"B moves the state as B_d does": U.within(authority_ratio, 1 / factor, factor),
+                    "it predicts": U.compare(error, threshold("dkrc-b-matrix", "prediction_bound"), higher=False)})
+
+
+# chapter 3: DKRC's control
+
+def dkrc_samples(success: Interval, samples: int, paper_samples: int) -> Judgement:
+    """The controller succeeds on the random starts (above ``success``) from no more transitions
+    than the paper's K."""
+    return judge(**{"it controls": U.compare(success, threshold("dkrc-samples", "success")),
+                    "from the paper's K": _holds(samples <= paper_samples)})
+
+
+def all_starts(claim_id: str, paper_starts: Interval, random_starts: Interval) -> Judgement:
+    """``dkrc-all-starts`` or ``ddpg-all-starts``: the success rate on the paper's five starts (every
+    training seed's five games) and on the random starts, each above ``share``."""
+    if claim_id not in ("dkrc-all-starts", "ddpg-all-starts"):
+        raise ValueError(f"all_starts judges dkrc-all-starts or ddpg-all-starts, not {claim_id!r}")
+    share = threshold(claim_id, "share")
+    return judge(**{"the five paper starts": U.compare(paper_starts, share),
+                    "any start": U.compare(random_starts, share)})
+
+
+def mpc_plan_followed(gap: Interval) -> Judgement:
+    """The mean distance between the plan and the executed state ``gap_steps`` ahead is below
+    ``gap_bound``."""
+    return judge(**{"the plan is followed": U.compare(gap, threshold("mpc-plan-followed", "gap_bound"), higher=False)})
+
+
+def el_mpc_range(basin_deg: Interval, paper_deg: float) -> Judgement:
+    """The Euler-Lagrange MPC's range of starting angles (an interval: the angle grid's resolution)
+    is the paper's within ``tolerance_deg`` (two-sided)."""
+    tol = threshold("el-mpc-range", "tolerance_deg")
+    return judge(**{"the paper's range": U.within(basin_deg, paper_deg - tol, paper_deg + tol)})
+
+
+def dkrc_vs_el_time(settles: Interval, ratio: Interval | None, el_settles: bool, paper_ratio: float) -> Judgement:
+    """From the paper's start, DKRC settles sooner than the Euler-Lagrange MPC, and in about the
+    paper's share of its time (the ratio within ``ratio_tolerance`` of the paper's, two-sided).
+
+    ``settles`` is the share of training seeds that settle; ``ratio`` the interval of the ratio
+    of settling times (None when no seed settles, or when the Euler-Lagrange MPC never does).
+    """
+    if ratio is None:
+        sooner = U.compare(settles, 0.5) if not el_settles else "fails"
+        about = "fails"  # no ratio, or one of zero: not the paper's
+    else:
+        tol = threshold("dkrc-vs-el-time", "ratio_tolerance")
+        sooner = U.compare(ratio, 1.0, higher=False)
+        about = U.within(ratio, paper_ratio - tol, paper_ratio + tol)
+    return judge(**{"sooner than the Euler-Lagrange MPC": sooner, "in about the paper's share of its time": about})
+
+
+# chapter 5: the two methods side by side
+
+def dkrc_exact_upright(upright: Interval, final_angle: Interval | None) -> Judgement:
+    """DKRC ends upright (the success test) in more than ``share`` of the paper starts, and there at
+    the exact goal (mean final |theta| below ``exact_angle``; None: never upright)."""
+    exact = "fails" if final_angle is None else U.compare(
+        final_angle, threshold("dkrc-exact-upright", "exact_angle"), higher=False)
+    return judge(**{"upright at the end": U.compare(upright, threshold("dkrc-exact-upright", "share")),
+                    "exactly upright": exact})
+
+
+def most_games(claim_id: str, share: Interval) -> Judgement:
+    """``similar-strategies``, ``ddpg-faster-right``, ``ddpg-smaller-torque``: the share of the games
+    for which the statement holds is above ``most``."""
+    if claim_id not in ("similar-strategies", "ddpg-faster-right", "ddpg-smaller-torque"):
+        raise ValueError(f"most_games judges a claim of most games, not {claim_id!r}")
+    return judge(**{"in most games": U.compare(share, threshold(claim_id, "most"))})
+
+
+def ddpg_not_exact(ddpg_final: Interval | None, offset: Interval | None) -> Judgement:
+    """DDPG keeps a residual angle (its mean final |theta| above ``offset_floor``) where it ends
+    upright, larger than DKRC's where both end upright (``offset``: DDPG's final |theta| minus
+    ``offset_ratio`` times DKRC's, above 0). None: no such game, the part cannot be decided."""
+    floor = "inconclusive" if ddpg_final is None else U.compare(ddpg_final, threshold("ddpg-not-exact", "offset_floor"))
+    larger = "inconclusive" if offset is None else U.compare(offset, 0.0)
+    return judge(**{"DDPG keeps an offset": floor, "larger than DKRC's": larger})
+
+
+def dkrc_less_training(success: Interval, lead: Interval, dkrc_samples: int, ddpg_samples: int) -> Judgement:
+    """DKRC reaches the goal (success above ``goal``), as effectively as DDPG (its success rate
+    minus DDPG's above ``-as_effective``), from fewer samples."""
+    return judge(**{"reaches the goal": U.compare(success, threshold("dkrc-less-training", "goal")),
+                    "as effectively as DDPG": U.compare(lead, -threshold("dkrc-less-training", "as_effective")),
+                    "from fewer samples": _holds(dkrc_samples < ddpg_samples)})
+
+
+def deployment_patterns(cells_ratio: Interval) -> Judgement:
+    """DKRC's deployment games visit more than ``more_diverse`` times as many grid cells as DDPG's."""
+    return judge(**{"more diverse": U.compare(cells_ratio, threshold("deployment-patterns", "more_diverse"))})
+
+
+def energy_lower(difference: Interval) -> Judgement:
+    """DKRC's mean energy (the paper's term, as written) minus DDPG's is below 0."""
+    return judge(**{"lower energy": U.compare(difference, 0.0, higher=False)})
+
+
+# chapter 6: noise
+
+def robust_noise(dkrc: Interval, ddpg: Interval, lead: Interval) -> Judgement:
+    """Under the noise DKRC succeeds in more than ``most`` of the games (the paper's 3 of 5), DDPG
+    in at most ``ddpg_fails`` (its 0 of 5), and DKRC's success rate leads DDPG's by ``margin``."""
+    return judge(**{"DKRC succeeds in most games": U.compare(dkrc, threshold("robust-noise", "most")),
+                    "DDPG fails nearly all": U.compare(ddpg, threshold("robust-noise", "ddpg_fails"), higher=False),
+                    "DKRC is the more robust": U.compare(lead, threshold("robust-noise", "margin"))})
+
+
+# chapter 7: the lander
+
+def lunar_lander(landed: Interval, mean_return: Interval) -> Judgement:
+    """The lander is guided to the landing zone (mean return above Gymnasium's ``return``) and
+    landed (the share of games landed above ``land_share``)."""
+    return judge(**{"guided to the landing zone": U.compare(mean_return, threshold("lunar-lander", "return")),
+                    "landed": U.compare(landed, threshold("lunar-lander", "land_share"))})
+
+
+def lander_plan_followed(near_far: Interval | None, grows: bool) -> Judgement:
+    """The plan is followed precisely near its start (a game's gap over its first ``near_steps``
+    below ``drift_ratio`` times the gap over its last ``far_steps``; None: no game's plan reaches
+    its far end, nothing to compare, and the part fails) and drifts along it (``grows``: the gap in
+    the middle is above that near the start)."""
+    precise = "fails" if near_far is None else U.compare(
+        near_far, threshold("lander-plan-followed", "drift_ratio"), higher=False)
+    return judge(**{"precise near the start": precise, "drifts later": _holds(grows)})
+
+
+RULES = {
+    "el-eom": el_eom, "zoh-matrices": zoh_matrices, "torque-one-move": torque_one_move, "pcc-printed": pcc_printed,
+    "pcc-learned": pcc_learned, "dkrc-b-matrix": dkrc_b_matrix, "dkrc-samples": dkrc_samples,
+    "dkrc-all-starts": all_starts, "dkrc-exact-upright": dkrc_exact_upright, "mpc-plan-followed": mpc_plan_followed,
+    "el-mpc-range": el_mpc_range, "dkrc-vs-el-time": dkrc_vs_el_time, "ddpg-all-starts": all_starts,
+    "similar-strategies": most_games, "ddpg-faster-right": most_games, "ddpg-smaller-torque": most_games,
+    "ddpg-not-exact": ddpg_not_exact, "dkrc-less-training": dkrc_less_training,
+    "deployment-patterns": deployment_patterns, "energy-lower": energy_lower, "robust-noise": robust_noise,
+    "lunar-lander": lunar_lander, "lander-plan-followed": lander_plan_followed,
+}
+"""The rule of every claim of the registry (a test checks that none is missing)."""

@@ -1,0 +1,125 @@
+"""The claims' rules (dkrc_lib.book.verdicts), on made-up measurements: every verdict a rule can
+give is reached."""
+
+import pytest
+
+from dkrc_lib import paper
+from dkrc_lib.book import verdicts as V
+from dkrc_lib.evaluate.uncertainty import Interval
+
+
+def iv(low, high):
+    """A made-up interval over 10 seeds."""
+    return Interval((low + high) / 2, low, high, 10, 100, "bootstrap")
+
+
+def verdicts_of(*judgements):
+    return [j.verdict for j in judgements]
+
+
+def test_every_claim_has_a_rule_and_its_thresholds_say_why():
+    assert set(V.RULES) == {c["id"] for c in paper.claims()}
+    for c in paper.claims():
+        for name, t in c["thresholds"].items():
+            assert isinstance(t["value"], (int, float)) and len(t["reason"]) > 20, (c["id"], name)
+        if "methods" in c:
+            assert set(c["methods"]) == {"paper", "working"}, c["id"]
+    assert V.threshold("dkrc-samples", "success") == 0.9
+    with pytest.raises(KeyError, match="claim 'dkrc-samples' has no threshold 'margin'"):
+        V.threshold("dkrc-samples", "margin")
+    with pytest.raises(KeyError, match="no claim 'x'"):
+        V.threshold("x", "margin")
+
+
+def test_a_judgement_keeps_its_parts():
+    j = V.judge(**{"first": "holds", "second": "fails"})
+    assert j.verdict == "partly" and j.parts == {"first": "holds", "second": "fails"}
+    assert j.describe() == "first: holds; second: fails"
+
+
+def test_the_euler_lagrange_claims():
+    assert verdicts_of(V.el_eom(True, 0.0), V.el_eom(True, 1.0), V.el_eom(False, 1.0)) == [
+        "reproduced", "partly", "not reproduced"]
+    assert verdicts_of(V.zoh_matrices(True, True), V.zoh_matrices(False, True), V.zoh_matrices(False, False)) == [
+        "reproduced", "partly", "not reproduced"]
+    assert verdicts_of(V.torque_one_move(131, 23.6), V.torque_one_move(30, 23.6), V.torque_one_move(30, 180)) == [
+        "reproduced", "partly", "not reproduced"]
+    assert verdicts_of(V.pcc_printed(0.888, 0.895, 0.8926), V.pcc_printed(0.80, 0.85, 0.8926)) == [
+        "reproduced", "not reproduced"]
+    grid = Interval(23, 23, 24, 1, 1, "angle grid")
+    assert V.el_mpc_range(grid, 23.4).verdict == "reproduced"
+    assert V.el_mpc_range(Interval(60, 60, 61, 1, 1, "angle grid"), 23.4).verdict == "not reproduced"
+    assert V.el_mpc_range(Interval(26, 26, 27, 1, 1, "angle grid"), 23.4).verdict == "inconclusive"
+
+
+def test_the_learned_model_claims():
+    r_identity = 0.874
+    assert verdicts_of(V.pcc_learned(iv(0.95, 0.98), r_identity), V.pcc_learned(iv(0.85, 0.88), r_identity),
+                       V.pcc_learned(iv(0.6, 0.7), r_identity), V.pcc_learned(iv(0.9, 0.95), r_identity)) == [
+        "reproduced", "partly", "not reproduced", "inconclusive"]
+    assert verdicts_of(V.dkrc_b_matrix(iv(0.9, 0.95), iv(0.1, 0.2)), V.dkrc_b_matrix(iv(0.6, 0.7), iv(1.6, 1.9)),
+                       V.dkrc_b_matrix(iv(0.01, 0.02), iv(1.6, 1.9)), V.dkrc_b_matrix(iv(0.9, 1.0), iv(0.8, 1.2)),
+                       V.dkrc_b_matrix(iv(3.0, 5.0), iv(0.1, 0.2))) == [
+        "reproduced", "partly", "not reproduced", "inconclusive", "partly"]  # too much authority also fails
+
+
+def test_the_control_claims():
+    assert verdicts_of(V.dkrc_samples(iv(0.95, 1.0), 2000, 2000), V.dkrc_samples(iv(0.95, 1.0), 20000, 2000),
+                       V.dkrc_samples(iv(0.0, 0.06), 20000, 2000), V.dkrc_samples(iv(0.8, 1.0), 2000, 2000)) == [
+        "reproduced", "partly", "not reproduced", "inconclusive"]
+    for claim in ("dkrc-all-starts", "ddpg-all-starts"):
+        assert verdicts_of(V.all_starts(claim, iv(0.95, 1), iv(0.92, 1)), V.all_starts(claim, iv(0.95, 1), iv(0, 0.6)),
+                           V.all_starts(claim, iv(0, 0.1), iv(0, 0.06)), V.all_starts(claim, iv(0.8, 1), iv(0.95, 1))) == [
+            "reproduced", "partly", "not reproduced", "inconclusive"]
+    with pytest.raises(ValueError, match="all_starts judges"):
+        V.all_starts("robust-noise", iv(0, 1), iv(0, 1))
+    assert verdicts_of(V.mpc_plan_followed(iv(0.1, 0.3)), V.mpc_plan_followed(iv(1.1, 1.4)),
+                       V.mpc_plan_followed(iv(0.3, 0.7))) == ["reproduced", "not reproduced", "inconclusive"]
+
+
+def test_the_settling_time_is_two_sided():
+    settles = iv(0.72, 1.0)
+    assert V.dkrc_vs_el_time(settles, iv(0.15, 0.25), True, 0.2).verdict == "reproduced"
+    assert V.dkrc_vs_el_time(settles, iv(0.01, 0.05), True, 0.2).verdict == "partly"  # far faster: not 20%
+    assert V.dkrc_vs_el_time(settles, iv(1.06, 7.0), True, 0.2).verdict == "not reproduced"
+    assert V.dkrc_vs_el_time(settles, iv(0.25, 0.5), True, 0.2).verdict == "inconclusive"
+    assert V.dkrc_vs_el_time(settles, None, False, 0.2).verdict == "partly"  # only DKRC settles
+    assert V.dkrc_vs_el_time(iv(0.0, 0.28), None, True, 0.2).verdict == "not reproduced"  # DKRC never settles
+
+
+def test_the_strategy_claims():
+    for claim in ("similar-strategies", "ddpg-faster-right", "ddpg-smaller-torque"):
+        assert verdicts_of(V.most_games(claim, iv(0.76, 1)), V.most_games(claim, iv(0, 0.2)),
+                           V.most_games(claim, iv(0.3, 0.7))) == ["reproduced", "not reproduced", "inconclusive"]
+    with pytest.raises(ValueError, match="most_games judges"):
+        V.most_games("energy-lower", iv(0, 1))
+    assert verdicts_of(V.dkrc_exact_upright(iv(0.95, 1), iv(0.0, 0.005)), V.dkrc_exact_upright(iv(0.95, 1), iv(0.02, 0.03)),
+                       V.dkrc_exact_upright(iv(0, 0.05), None), V.dkrc_exact_upright(iv(0.74, 1), iv(0.0, 0.005))) == [
+        "reproduced", "partly", "not reproduced", "inconclusive"]
+    assert verdicts_of(V.ddpg_not_exact(iv(0.05, 0.09), iv(0.05, 0.09)), V.ddpg_not_exact(iv(0.05, 0.09), iv(-0.1, -0.05)),
+                       V.ddpg_not_exact(iv(0, 1e-4), iv(-0.1, -0.05)), V.ddpg_not_exact(iv(0.05, 0.09), None)) == [
+        "reproduced", "partly", "not reproduced", "inconclusive"]
+    assert verdicts_of(V.dkrc_less_training(iv(0.95, 1), iv(0.3, 0.9), 2000, 50000),
+                       V.dkrc_less_training(iv(0.95, 1), iv(0.3, 0.9), 60000, 50000),
+                       V.dkrc_less_training(iv(0, 0.06), iv(-0.5, -0.2), 60000, 50000),
+                       V.dkrc_less_training(iv(0.78, 1), iv(0.3, 0.9), 2000, 50000)) == [
+        "reproduced", "partly", "not reproduced", "inconclusive"]
+    assert verdicts_of(V.deployment_patterns(iv(1.11, 1.14)), V.deployment_patterns(iv(0.8, 1.0)),
+                       V.deployment_patterns(iv(1.0, 1.2))) == ["reproduced", "not reproduced", "inconclusive"]
+    assert verdicts_of(V.energy_lower(iv(-0.5, -0.1)), V.energy_lower(iv(0.1, 0.5)), V.energy_lower(iv(-0.14, 0.64))) == [
+        "reproduced", "not reproduced", "inconclusive"]
+
+
+def test_the_noise_and_lander_claims():
+    assert verdicts_of(V.robust_noise(iv(0.8, 0.95), iv(0, 0.05), iv(0.7, 0.9)),
+                       V.robust_noise(iv(0.01, 0.43), iv(0, 0.05), iv(-0.05, 0.3)),
+                       V.robust_noise(iv(0.0, 0.1), iv(0.5, 0.9), iv(-0.9, -0.4)),
+                       V.robust_noise(iv(0.3, 0.7), iv(0, 0.58), iv(-0.2, 0.4))) == [
+        "reproduced", "partly", "not reproduced", "inconclusive"]
+    assert verdicts_of(V.lunar_lander(iv(0.92, 0.99), iv(220, 260)), V.lunar_lander(iv(0.33, 0.77), iv(205, 220)),
+                       V.lunar_lander(iv(0, 0), iv(-723, -357)), V.lunar_lander(iv(0.33, 0.77), iv(97, 220))) == [
+        "reproduced", "partly", "not reproduced", "inconclusive"]
+    assert verdicts_of(V.lander_plan_followed(iv(0.03, 0.04), True), V.lander_plan_followed(iv(0.03, 0.04), False),
+                       V.lander_plan_followed(iv(0.8, 1.2), False), V.lander_plan_followed(iv(0.4, 0.6), True)) == [
+        "reproduced", "partly", "not reproduced", "inconclusive"]
+    assert V.lander_plan_followed(None, False).verdict == "not reproduced"  # no plan reaches its end
