@@ -143,3 +143,106 @@ def test_step_times_measures_an_mpc_game_and_refuses_a_controller_without_mpc():
     assert times["p95 ms/step"] >= times["median ms/step"] > 0
     with pytest.raises(TypeError, match="has no MPC"):
         analysis.step_times(registry.load("el-lqr", "quick", 0), 0.1, 0.0, steps=5)
+
+
+def _rotation_block(a, b):
+    """The real block of the pair a +- ib: [[a, b], [-b, a]]."""
+    return np.array([[a, b], [-b, a]])
+
+
+def _block_diagonal(*blocks):
+    blocks = [np.atleast_2d(np.asarray(b, dtype=float)) for b in blocks]
+    out = np.zeros((sum(len(b) for b in blocks),) * 2)
+    i = 0
+    for b in blocks:
+        out[i:i + len(b), i:i + len(b)] = b
+        i += len(b)
+    return out
+
+
+def _similar(A, seed=0):
+    """S A S^-1 for a random, well-conditioned S: the same eigenvalues in other coordinates."""
+    rng = np.random.default_rng(seed)
+    S = np.eye(len(A)) + 0.3 * rng.standard_normal(A.shape)
+    return S @ A @ np.linalg.inv(S)
+
+
+def test_top_eigen_modes_keeps_the_largest_modes_of_a_block_diagonal_matrix():
+    # |eigenvalues|: 0.5 (row 0), 0.9 +- 0.3i = 0.949 (rows 1-2), 0.99 (row 3), 0.2 (row 4),
+    # -0.95 (row 5): by magnitude 0.99, -0.95, the pair, 0.5, 0.2
+    A = _block_diagonal(0.5, _rotation_block(0.9, 0.3), 0.99, 0.2, -0.95)
+    B = np.arange(1.0, 7.0)[:, None]
+    one = analysis.top_eigen_modes(A, 1, B)
+    np.testing.assert_allclose(one.A, [[0.99]], atol=1e-12)
+    np.testing.assert_allclose(np.abs(one.V[:, 0]), np.eye(6)[3], atol=1e-12)  # row 3's mode
+    np.testing.assert_allclose(one.B, [[4.0]], atol=1e-12)  # its row of B (sign fixed: V > 0)
+    two = analysis.top_eigen_modes(A, 2)
+    np.testing.assert_allclose(two.A, np.diag([0.99, -0.95]), atol=1e-12)  # magnitude, not sign
+    assert two.B is None
+    four = analysis.top_eigen_modes(A, 4, B)
+    np.testing.assert_allclose(four.A, _block_diagonal(0.99, -0.95, _rotation_block(0.9, 0.3)),
+                               atol=1e-12)
+    np.testing.assert_allclose(four.eigenvalues, [0.99, -0.95, 0.9 + 0.3j, 0.9 - 0.3j], atol=1e-12)
+    # the kept modes live in rows 1, 2, 3 and 5 only; rows 0 and 4 are the modes left out
+    np.testing.assert_allclose(four.V[[0, 4]], 0.0, atol=1e-12)
+    np.testing.assert_allclose(four.W[:, [0, 4]], 0.0, atol=1e-12)
+    # the pair's plane has an orthogonal basis of norm 1 in all, so W scales its rows of B by sqrt 2
+    assert np.linalg.norm(four.B[2:]) == pytest.approx(np.sqrt(2) * np.linalg.norm(B[1:3]))
+    np.testing.assert_allclose(four.W @ A, four.A @ four.W, atol=1e-12)  # xi = W z is the reduced state
+    np.testing.assert_allclose(A @ four.V, four.V @ four.A, atol=1e-12)
+    np.testing.assert_allclose(four.W @ four.V, np.eye(4), atol=1e-12)
+    # the same matrix in other coordinates: the same modal form, the basis moved with it
+    other = analysis.top_eigen_modes(_similar(A), 4)
+    np.testing.assert_allclose(other.A, four.A, atol=1e-9)
+    np.testing.assert_allclose(_similar(A) @ other.V, other.V @ other.A, atol=1e-9)
+
+
+def test_top_eigen_modes_keeps_a_conjugate_pair_together():
+    # the largest is the pair 0.96 +- 0.2i (|lambda| = 0.981), then 0.97, then 0.5
+    A = _similar(_block_diagonal(_rotation_block(0.96, 0.2), 0.97, 0.5), seed=1)
+    with pytest.raises(analysis.SplitPairError, match=r"split the conjugate pair 0.96 \+- 0.2i.*: n = 2$"):
+        analysis.top_eigen_modes(A, 1)
+    two = analysis.top_eigen_modes(A, 2)
+    np.testing.assert_allclose(two.A, _rotation_block(0.96, 0.2), atol=1e-9)  # b > 0 above the diagonal
+    np.testing.assert_allclose(two.eigenvalues, [0.96 + 0.2j, 0.96 - 0.2j], atol=1e-9)
+    three = analysis.top_eigen_modes(A, 3)
+    np.testing.assert_allclose(three.A, _block_diagonal(_rotation_block(0.96, 0.2), 0.97), atol=1e-9)
+    # a real 0.99 first: then n = 2 would split the pair, n = 1 and n = 3 keep it whole
+    A = _block_diagonal(0.99, _rotation_block(0.96, 0.2), 0.5)
+    with pytest.raises(analysis.SplitPairError, match=r"n = 1 or n = 3$"):
+        analysis.top_eigen_modes(A, 2)
+    # only pairs: no real model of odd dimension exists; a SplitPairError is a ValueError
+    pairs = _similar(_block_diagonal(_rotation_block(0.9, 0.1), _rotation_block(0.5, 0.4)))
+    for n in (1, 3):
+        with pytest.raises(ValueError, match="split the conjugate pair"):
+            analysis.top_eigen_modes(pairs, n)
+    assert analysis.top_eigen_modes(pairs, 2).eigenvalues == pytest.approx([0.9 + 0.1j, 0.9 - 0.1j])
+
+
+def test_top_eigen_modes_with_every_mode_is_similar_to_a():
+    A = np.random.default_rng(3).standard_normal((7, 7))
+    lam = np.linalg.eigvals(A)
+    assert np.any(lam.imag != 0) and np.any(lam.imag == 0)  # real modes and pairs
+    full = analysis.top_eigen_modes(A, 7, np.ones(7))
+    key = lambda z: (round(z.real, 9), round(z.imag, 9))  # noqa: E731
+    np.testing.assert_allclose(sorted(np.linalg.eigvals(full.A), key=key), sorted(lam, key=key), atol=1e-9)
+    np.testing.assert_allclose(sorted(full.eigenvalues, key=key), sorted(lam, key=key), atol=1e-9)
+    np.testing.assert_allclose(full.V @ full.A @ full.W, A, atol=1e-9)  # A = V A_N V^-1
+    np.testing.assert_allclose(full.V @ full.B, np.ones((7, 1)), atol=1e-9)
+    mags = np.abs(full.eigenvalues)
+    assert np.all(np.diff(mags) <= 1e-12)  # largest first
+
+
+def test_top_eigen_modes_refuses_bad_input():
+    A = np.diag([0.9, 0.8, 0.7])
+    with pytest.raises(ValueError, match=r"A must be a square matrix, got shape \(2, 3\)"):
+        analysis.top_eigen_modes(np.ones((2, 3)), 1)
+    with pytest.raises(ValueError, match="finite entries"):
+        analysis.top_eigen_modes(np.diag([0.9, np.nan]), 1)
+    for n in (0, 4, -1, 1.5, True):
+        with pytest.raises(ValueError, match=r"n must be an integer in \[1, 3\] \(the size of A\)"):
+            analysis.top_eigen_modes(A, n)
+    with pytest.raises(ValueError, match=r"B must have 3 rows \(the size of A\), got shape \(2, 1\)"):
+        analysis.top_eigen_modes(A, 1, np.ones((2, 1)))
+    with pytest.raises(ValueError, match="A is not diagonalisable"):
+        analysis.top_eigen_modes([[1.0, 1.0], [0.0, 1.0]], 1)  # a Jordan block

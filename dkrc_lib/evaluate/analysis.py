@@ -5,14 +5,16 @@ how far the executed game strays from the plan (:func:`plan_gap_matrix`,
 :func:`plan_gaps`), from which starting angles a controller succeeds (:func:`basin`),
 how much of the state space a set of games visits (:func:`cells_visited`), how well a model predicts k steps
 ahead (:func:`step_prediction_error`), how strongly one step of full torque moves a
-model's state (:func:`input_authority`), how a controller does from a set of
-named starts (:func:`play_starts`, :func:`starts_table`), and how long an MPC's
-control step takes (:func:`step_times`).
+model's state (:func:`input_authority`), which n-dimensional model the n largest
+eigenvalues of a lifted model's A make (:func:`top_eigen_modes`), how a controller does
+from a set of named starts (:func:`play_starts`, :func:`starts_table`), and how long an
+MPC's control step takes (:func:`step_times`).
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -33,6 +35,9 @@ __all__ = [
     "cells_visited",
     "step_prediction_error",
     "input_authority",
+    "ModalTruncation",
+    "SplitPairError",
+    "top_eigen_modes",
     "step_times",
 ]
 
@@ -151,6 +156,140 @@ def input_authority(B, z, umax: float = 2.0) -> float:
     if spread == 0:
         raise ValueError("z has no spread")
     return float(np.linalg.norm(B) * umax / spread)
+
+
+class SplitPairError(ValueError):
+    """The n largest eigenvalues of a real matrix would split a complex-conjugate pair, so
+    no real n-dimensional model is made of exactly those modes."""
+
+
+@dataclass(frozen=True)
+class ModalTruncation:
+    """The reduced model of :func:`top_eigen_modes`: ``xi = W z`` evolves as
+    ``xi' = A xi + B u``, and ``V xi`` is its part of the lifted state ``z``."""
+
+    A: np.ndarray
+    """(n, n) the kept modes' dynamics in real modal form: a real eigenvalue on the diagonal,
+    a pair ``a +- ib`` (b > 0) as the block ``[[a, b], [-b, a]]``, largest ``|lambda|`` first."""
+    B: np.ndarray | None
+    """(n, m) ``W @ B`` of the full model (None when no B was given)."""
+    eigenvalues: np.ndarray
+    """(n,) complex: the kept eigenvalues in the order of ``A``'s coordinates (a pair as
+    ``a + ib, a - ib``)."""
+    V: np.ndarray
+    """(N, n) real basis of the kept modes' invariant subspace (``A_full V = V A``)."""
+    W: np.ndarray
+    """(n, N) the kept rows of the inverse of the full modal basis: ``W A_full = A W``,
+    ``W V = I``; it projects along the modes left out."""
+
+
+def _real_mode_basis(lam: complex, v: np.ndarray) -> np.ndarray:
+    """Unit-norm real basis (N, 1) of a real eigenvalue's eigenvector, or (N, 2) ``[x, y]`` of
+    a pair's plane (lam = a + ib, b > 0, ``A [x, y] = [x, y] [[a, b], [-b, a]]``), with x and y
+    orthogonal, |x| >= |y|, |x|^2 + |y|^2 = 1 and the largest entry of x positive."""
+    if lam.imag == 0:
+        basis = np.real(v)[:, None]
+    else:
+        p, q = np.real(v), np.imag(v)  # x = Re(e^{i phi} v), y = Im(e^{i phi} v) orthogonal:
+        phi = 0.5 * np.arctan2(-2 * (p @ q), p @ p - q @ q)  # tan 2 phi = -2 p.q / (p.p - q.q)
+        v = v * np.exp(1j * phi)
+        basis = np.stack([np.real(v), np.imag(v)], axis=1)
+    basis = basis / np.linalg.norm(basis)
+    return basis if basis[np.argmax(np.abs(basis[:, 0])), 0] > 0 else -basis
+
+
+def top_eigen_modes(A, n: int, B=None) -> ModalTruncation:
+    """The n-dimensional model made of the modes of the n largest eigenvalues of ``A``.
+
+    The paper (section 4.4) "pick[s] the matrices corresponding to the top n eigenvalues
+    from the A and B obtained through DKRC" to compare its N = 8 lifted model with the
+    3-dimensional Euler-Lagrange ``A_d``. An eigenvalue corresponds to a mode (an invariant
+    subspace of ``A``), not to a lifted coordinate, so we read this as *modal truncation*:
+    with ``A = V Lambda V^-1``, keep the modes of the n eigenvalues of largest magnitude and
+    return the reduced model in the basis of those modes, ``A_n = W A V_n`` and
+    ``B_n = W B`` (``W`` the matching rows of ``V^-1``). This is the reduced-order model of
+    dynamic mode decomposition, which the paper cites for reduced-order models.
+
+    Complex eigenvalues are kept real: a conjugate pair ``a +- ib`` is one mode of dimension
+    two, written as the block ``[[a, b], [-b, a]]`` (b > 0) on the plane of its eigenvector's
+    real and imaginary parts, and a pair is never split. Modes are ordered by ``|lambda|``,
+    then by real part (ties beyond that in LAPACK's order).
+
+    What the result does and does not fix: ``A_n`` is unique up to a similarity that
+    reorders the modes or changes the basis of a pair's plane, and its coordinates are the
+    modes' amplitudes, not the coordinates of ``A_d``; any entry-wise comparison with
+    another matrix (eq. pcc) depends on that convention. ``B_n`` depends, in addition, on
+    the scaling of the basis (here each mode's basis has unit norm). The eigenvalues of
+    ``A_n`` are basis-free. With ``n = N`` the result is ``A`` itself in its modal basis,
+    a matrix similar to ``A``.
+
+    Parameters
+    ----------
+    A
+        (N, N) real matrix, diagonalisable.
+    n
+        How many eigenvalues to keep, 1 <= n <= N.
+    B
+        Optional (N, m) input matrix ((N,) is read as one column).
+
+    Raises
+    ------
+    ValueError
+        If ``A`` is not a finite square real matrix, ``n`` is not an integer in [1, N],
+        ``B`` does not have N rows, or ``A`` is not diagonalisable (its eigenvectors are
+        numerically dependent).
+    SplitPairError
+        If the n-th and (n+1)-th largest eigenvalues are a conjugate pair (a ValueError
+        too): a real model keeps both or neither, so n - 1 or n + 1 has to be asked for.
+
+    Examples
+    --------
+    >>> top_eigen_modes(np.diag([0.5, 0.9, 0.7]), 2).eigenvalues.real
+    array([0.9, 0.7])
+    """
+    A = np.asarray(A)
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.size == 0:
+        raise ValueError(f"A must be a square matrix, got shape {A.shape}")
+    if np.iscomplexobj(A) or not np.all(np.isfinite(A)):
+        raise ValueError("A must be a real matrix with finite entries")
+    A = A.astype(float)
+    N = A.shape[0]
+    if isinstance(n, (bool, np.bool_)) or not isinstance(n, (int, np.integer)) or not 1 <= n <= N:
+        raise ValueError(f"n must be an integer in [1, {N}] (the size of A), got {n!r}")
+    n = int(n)
+    if B is not None:
+        B = np.asarray(B, dtype=float)
+        B = B[:, None] if B.ndim == 1 else B
+        if B.ndim != 2 or B.shape[0] != N:
+            raise ValueError(f"B must have {N} rows (the size of A), got shape {B.shape}")
+    lam, vecs = np.linalg.eig(A)
+    lam = lam.astype(complex)
+    # one mode per real eigenvalue and per conjugate pair (LAPACK returns both members of a
+    # pair, exact conjugates; the one with b > 0 stands for it)
+    modes = sorted(np.flatnonzero(lam.imag >= 0), key=lambda i: (-abs(lam[i]), -lam[i].real))
+    bases = [_real_mode_basis(lam[i], vecs[:, i]) for i in modes]
+    full = np.concatenate(bases, axis=1)
+    cond = np.linalg.cond(full)
+    if not cond < 1e12:
+        raise ValueError(f"A is not diagonalisable: its eigenvectors are numerically dependent "
+                         f"(condition number {cond:.1e})")
+    kept, size = 0, 0
+    while size < n:
+        dim = bases[kept].shape[1]
+        if size + dim > n:
+            pair = lam[modes[kept]]
+            whole = " or ".join(f"n = {k}" for k in (size, size + 2) if k >= 1)
+            raise SplitPairError(
+                f"the top {n} eigenvalues of A split the conjugate pair {pair.real:.4g} +- "
+                f"{pair.imag:.4g}i (|lambda| = {abs(pair):.4g}); a real model keeps both or "
+                f"neither: {whole}")
+        size, kept = size + dim, kept + 1
+    eigenvalues = np.concatenate([[lam[i]] if lam[i].imag == 0 else [lam[i], np.conj(lam[i])]
+                                  for i in modes[:kept]])
+    W = np.linalg.inv(full)[:n]
+    V = full[:, :n]
+    return ModalTruncation(A=W @ A @ V, B=None if B is None else W @ B, eigenvalues=eigenvalues,
+                           V=V, W=W)
 
 
 def step_times(controller, theta0: float, thetadot0: float, steps: int = 200) -> dict[str, float]:
