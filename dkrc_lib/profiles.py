@@ -64,7 +64,7 @@ class Profile(Config):
     """Torques the optimum's one-step look-ahead chooses among."""
     episode_steps: int = 200
     """Steps of one game (Gymnasium's time limit)."""
-    # -- the Lunar Lander (chapter 7) --
+    # -- the Lunar Lander (chapter 8) --
     lander_games: int = 200
     """Exploratory games whose transitions train lander-dkrc-mpc's model (about 90 transitions each)."""
     lander_faithful_games: int = 20

@@ -54,13 +54,13 @@ def test_a_new_run_replaces_the_chapters_rows(data_dir):
 
 
 def test_a_claim_recorded_by_two_chapters_has_two_rows(data_dir):
-    for chapter, verdict in (("03_dkrc_control", "partly"), ("05_strategies", "reproduced")):
+    for chapter, verdict in (("03_dkrc_control", "partly"), ("06_strategies", "reproduced")):
         led = ledger.Ledger(chapter, "quick")
         led.record("dkrc-all-starts", verdict, verdict)
         led.save()
     rows = ledger.report_frame("quick").query("id == 'dkrc-all-starts'")
     assert list(zip(rows["evidence"], rows["verdict"])) == [("03_dkrc_control", "partly"),
-                                                            ("05_strategies", "reproduced")]
+                                                            ("06_strategies", "reproduced")]
 
 
 def test_rendered_rows_show_each_claim_with_its_verdict_and_intervals(data_dir):

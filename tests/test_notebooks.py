@@ -14,7 +14,7 @@ from dkrc_lib import paper
 from dkrc_lib.book import animation, ledger, pipeline
 from report_page import missing_ledger_rows
 
-ANIMATED = {"chapters/05_strategies.html", "chapters/06_robustness.html", "chapters/07_lunar_lander.html"}
+ANIMATED = {"chapters/06_strategies.html", "chapters/07_robustness.html", "chapters/08_lunar_lander.html"}
 """The pages that must show an animation of games."""
 NOT_OURS: set[str] = set()  # chapters exempt from the reader-first checks (none)
 

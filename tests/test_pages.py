@@ -10,7 +10,7 @@ from report_page import table_rows
 def test_ran_with_shows_every_declared_parameter_with_its_value_in_effect():
     namespace = {"profile": "quick", "seed": 3, "n_checks": 12, "other": 1}
     assert pages.ran_with_text("01_euler_lagrange", namespace) == "ran with profile=quick, seed=3, n_checks=12"
-    line = pages.ran_with("08_sample_efficiency", {"profile": "quick", "seed": 0, "transitions": [40, 80],
+    line = pages.ran_with("09_sample_efficiency", {"profile": "quick", "seed": 0, "transitions": [40, 80],
                                                    "engine": None, "episodes": 2}).data
     assert "`transitions=[40, 80]`" in line and "`engine=None`" in line and line.startswith("This page ran with")
     with pytest.raises(KeyError, match=r"parameters \['n_checks'\] are not defined"):
@@ -27,14 +27,14 @@ def test_tables_are_rounded_and_refuse_unknown_columns():
 
 def test_the_report_table_puts_the_verdict_first_and_links_the_evidence():
     frame = pd.DataFrame([{"id": "c1", "section": "4.1", "claim": "a claim", "paper": "1", "measured": "2",
-                           "verdict": "partly", "note": "why", "evidence": "05_strategies"},
+                           "verdict": "partly", "note": "why", "evidence": "06_strategies"},
                           {"id": "c2", "section": "4.2", "claim": "b", "paper": "", "measured": "",
                            "verdict": "not yet tested", "note": "", "evidence": None}])
     html = pages.report_table_html(frame)
     rows = table_rows(html)
     assert rows[0][:2] == ["verdict", "claim id"]
     assert rows[1][:2] == ["partly", "c1"] and rows[2][:2] == ["not yet tested", "c2"]
-    assert '<a href="05_strategies.html">' in html and "<em>why</em>" in html
+    assert '<a href="06_strategies.html">' in html and "<em>why</em>" in html
     assert set(frame["verdict"]) <= set(ledger.VERDICTS)
 
 

@@ -33,7 +33,7 @@ CHOSEN = "W 1e-4, V (1e-4, 1e-4, 4)"
 """The candidate ``dkrc-mpc-kalman`` uses: chosen on the development games (``comparison.DEV_SEED``,
 30 games) of training seeds :data:`DEV_TRAIN_SEEDS`, under the paper's noise and one ratio per
 component, as the candidate with the highest success rate, then the highest mean return;
-chapter 6 plays that choice again."""
+chapter 7 plays that choice again."""
 DEV_TRAIN_SEEDS = (0, 5)
 """Training seeds of the filter's choice: 0, and 5, the weakest under the paper's noise when the
 observation was read raw."""

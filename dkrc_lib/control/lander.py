@@ -1,4 +1,4 @@
-"""The Lunar Lander's controllers as policies (chapter 7); their games are played by
+"""The Lunar Lander's controllers as policies (chapter 8); their games are played by
 :func:`dkrc_lib.evaluate.rollouts.rollout` and :func:`~dkrc_lib.evaluate.rollouts.evaluate` with ``system="lander"``.
 
 Every policy here has ``reset()`` and ``act(obs)``: ``obs`` is Gymnasium's 8 observations and

@@ -15,7 +15,7 @@ The reward is the environment's, minus the cost of eq. reward. Pendulum-v1 never
 terminates; its 200-step time limit is a truncation, so the target bootstraps
 through it.
 
-The same code trains on the Lunar Lander (chapter 7) with a :class:`LanderDDPGConfig` (the
+The same code trains on the Lunar Lander (chapter 8) with a :class:`LanderDDPGConfig` (the
 paper's table again; 8 observations, 2 actions in [-1, 1]); there a game can end (landing,
 crash), and the target does not bootstrap through such an end.
 """
@@ -98,7 +98,7 @@ class DDPGConfig(Config):
 
 @dataclass(frozen=True)
 class LanderDDPGConfig(DDPGConfig):
-    """The paper's DDPG table on the Lunar Lander (chapter 7): the same fields and defaults."""
+    """The paper's DDPG table on the Lunar Lander (chapter 8): the same fields and defaults."""
 
     env: ClassVar[str] = "lander"
 

@@ -21,7 +21,7 @@ with no arguments is the faithful method, with this companion's data choices
 
 The code is the same for every system: the observation's size, the goal and the scale of the
 observation are arguments of :class:`Lift` and :func:`train_dkrc` (the pendulum's by default),
-the number of inputs is read off the data. The lander's models (chapter 7) are trained by it.
+the number of inputs is read off the data. The lander's models (chapter 8) are trained by it.
 """
 
 from __future__ import annotations

@@ -11,7 +11,7 @@ The trained actor is copied into :class:`dkrc_lib.learn.ddpg.Actor` (the same
 Linear-ReLU-Linear-ReLU-Linear-tanh network) and saved as safetensors: SB3's own
 zip format unpickles on load, which this project does not do.
 
-On the Lunar Lander (chapter 7) the agent is SB3's PPO with rl-baselines3-zoo's hyperparameters
+On the Lunar Lander (chapter 8) the agent is SB3's PPO with rl-baselines3-zoo's hyperparameters
 for LunarLanderContinuous-v2 (``hyperparams/ppo.yml``): 16 environments, n_steps 1024, batch 64,
 gae_lambda 0.98, gamma 0.999, 4 epochs, entropy coefficient 0.01, SB3's defaults otherwise (the
 policy a tanh MLP 64-64, learning rate 3e-4, clip 0.2), 10^6 steps in rl-zoo. rl-zoo's off-policy
