@@ -36,7 +36,9 @@ def test_every_claim_names_its_chapter_by_file_stem():
 
     for c in paper.claims():
         assert re.fullmatch(r"\d\d_[a-z0-9_]+", c["chapter"]), c["id"]
-    assert {c["chapter"] for c in paper.claims()} >= set(pipeline.chapters()[:6])  # chapters 1-6 test claims
+    # chapters 1-3 and 5-7 test claims (chapter 4 builds dkrc-mpc, whose claims chapter 3 records)
+    tested = {c for c in pipeline.chapters()[:7] if c != "04_lifted_mpc"}
+    assert {c["chapter"] for c in paper.claims()} >= tested
 
 
 @pytest.mark.parametrize("text, expected", [("pi", np.pi), ("-pi/2", -np.pi / 2), ("pi/18", np.pi / 18),

@@ -75,10 +75,10 @@ def test_a_wrong_value_is_refused_naming_the_parameter(value, match):
 
 
 def test_a_parameter_goes_to_the_chapters_that_declare_it():
-    stems = pipeline.resolve_chapters(["euler_lagrange", "dkrc_model", "dkrc_control"])
+    stems = pipeline.resolve_chapters(["euler_lagrange", "dkrc_model", "lifted_mpc"])
     plan = pipeline.plan_parameters(stems, "quick", seed=2, extra={"horizons": [1, 3]})
     assert plan["01_euler_lagrange"] == {"profile": "quick", "seed": 2}
-    assert plan["02_dkrc_model"]["horizons"] == plan["03_dkrc_control"]["horizons"] == [1, 3]
+    assert plan["02_dkrc_model"]["horizons"] == plan["04_lifted_mpc"]["horizons"] == [1, 3]
     assert pipeline.plan_parameters(["01_euler_lagrange"], "quick", extra={"n_checks": 5})["01_euler_lagrange"][
         "n_checks"] == 5
 

@@ -274,7 +274,7 @@ class BilinearMPC(Policy):
 
 def dkrc_mpc(model, horizon: int | None = None, estimator=None) -> BilinearMPC:
     """``dkrc-mpc`` (and ``dkrc-linear-mpc``): MPC on the lifted model by iterative LQR, from both
-    directions at a game's start (chosen on the development games, chapter 3); with ``estimator``,
+    directions at a game's start (chosen on the development games, chapter 4); with ``estimator``,
     planned from its estimate (:class:`BilinearMPC`)."""
     return BilinearMPC(model, horizon, planner="ilqr", directions=True, estimator=estimator)
 
