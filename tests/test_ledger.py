@@ -69,14 +69,14 @@ def test_a_new_run_replaces_the_chapters_rows(data_dir):
 
 
 def test_a_claim_recorded_by_two_chapters_has_two_rows(data_dir):
-    for chapter, verdict in (("03_dkrc_control", "partly"), ("05_strategies", "reproduced")):
+    for chapter, verdict in (("03_dkrc_control", "partly"), ("06_strategies", "reproduced")):
         led = ledger.Ledger(chapter, "quick")
         led.record("dkrc-all-starts", verdict, verdict, method="working")
         led.save()
     rows = ledger.report_frame("quick").query("id == 'dkrc-all-starts'")
     assert list(zip(rows["method"], rows["evidence"].fillna(""), rows["verdict"])) == [
         ("paper", "", "not yet tested"), ("working", "03_dkrc_control", "partly"),
-        ("working", "05_strategies", "reproduced")]
+        ("working", "06_strategies", "reproduced")]
 
 
 def test_the_counts_take_each_method_once():
