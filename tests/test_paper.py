@@ -36,8 +36,9 @@ def test_every_claim_names_its_chapter_by_file_stem():
 
     for c in paper.claims():
         assert re.fullmatch(r"\d\d_[a-z0-9_]+", c["chapter"]), c["id"]
-    # chapters 1-3 and 5-7 test claims (chapter 4 builds dkrc-mpc, whose claims chapter 3 records)
-    tested = {c for c in pipeline.chapters()[:7] if c != "04_lifted_mpc"}
+    # every chapter but the report is a claim's home, except chapter 4, which builds dkrc-mpc and
+    # records the working model's verdicts on chapter 2's claims
+    tested = {c for c in pipeline.chapters() if c not in ("04_lifted_mpc", "99_report")}
     assert {c["chapter"] for c in paper.claims()} >= tested
 
 
