@@ -91,11 +91,12 @@ def test_book_builds_strictly_and_offline(book):
             assert len(player.encode()) < animation.MAX_BYTES
     # the front page leads with the verdict counts and the head-to-head of this build
     front = (html_dir / "intro.html").read_text()  # index.html redirects to the root page
-    counts = frame.drop_duplicates("id")["verdict"].value_counts()
+    counts = ledger.verdict_counts(frame)
     found = re.search(r'id="what-this-build-found".*?</section>', front, re.S).group(0)
     assert re.sub(r"<[^>]+>", "", found).count("reproduced") >= 2 and "<table" in found
-    for verdict in ("reproduced", "partly"):
-        assert f">{counts.get(verdict, 0)}</span> <strong>{verdict}" in found
+    for column, item in zip(counts.columns, re.findall(r"<li>(.*?)</li>", found, re.S)):
+        for verdict in ("reproduced", "partly", "not reproduced"):  # each column's count, in its item
+            assert f">{counts.loc[verdict, column]}</span> {verdict}" in item, (column, verdict)
     assert "dkrc-mpc" in found and "DKRC-local" in found and "DDPG" in found
     # the execution-status page has a row per chapter; each chapter offers its notebook
     status = (html_dir / "status.html").read_text()

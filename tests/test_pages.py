@@ -25,16 +25,23 @@ def test_tables_are_rounded_and_refuse_unknown_columns():
         pages.table(frame, {"nope": "{:.1f}"})
 
 
-def test_the_report_table_puts_the_verdict_first_and_links_the_evidence():
-    frame = pd.DataFrame([{"id": "c1", "section": "4.1", "claim": "a claim", "paper": "1", "measured": "2",
-                           "verdict": "partly", "note": "why", "evidence": "06_strategies"},
-                          {"id": "c2", "section": "4.2", "claim": "b", "paper": "", "measured": "",
-                           "verdict": "not yet tested", "note": "", "evidence": None}])
+def test_the_report_table_shows_both_methods_and_links_the_evidence():
+    row = {"section": "4.1", "claim": "a claim", "paper": "1", "parts": {}, "intervals": [], "judged": ""}
+    frame = pd.DataFrame([
+        {**row, "id": "c1", "method": "paper", "judged": "dkrc-faithful-mpc", "measured": "2",
+         "verdict": "partly", "note": "why", "evidence": "06_strategies", "parts": {"p1": "holds", "p2": "fails"}},
+        {**row, "id": "c1", "method": "working", "judged": "dkrc-mpc", "measured": "3", "verdict": "reproduced",
+         "note": "", "evidence": "06_strategies"},
+        {**row, "id": "c2", "method": None, "measured": "", "verdict": "not yet tested", "note": "",
+         "evidence": None}])
     html = pages.report_table_html(frame)
     rows = table_rows(html)
-    assert rows[0][:2] == ["verdict", "claim id"]
-    assert rows[1][:2] == ["partly", "c1"] and rows[2][:2] == ["not yet tested", "c2"]
-    assert '<a href="06_strategies.html">' in html and "<em>why</em>" in html
+    assert rows[0] == ["claim id", "claim (section of the paper)", "the paper",
+                       "the paper's method, as it states it", "the book's working method"]
+    assert rows[1][0] == "c1" and rows[1][3].startswith("partly dkrc-faithful-mpc")
+    assert rows[1][4].startswith("reproduced dkrc-mpc") and rows[2][:1] == ["c2"] and len(rows[2]) == 4
+    assert '<td colspan="2">' in html  # a claim about no method: one verdict across both columns
+    assert '<a href="06_strategies.html">' in html and "<em>why</em>" in html and "p2: <em>fails</em>" in html
     assert set(frame["verdict"]) <= set(ledger.VERDICTS)
 
 
