@@ -54,3 +54,14 @@ def test_start_outcomes_refuses_unknown_methods_and_starts():
         strategies.start_outcomes(table, "A", "C", right_starts=[])
     with pytest.raises(ValueError, match=r"right_starts \['up'\] are not starts"):
         strategies.start_outcomes(table, "A", "B", right_starts=["up"])
+
+
+def test_the_mechanical_energy_is_kinetic_plus_potential():
+    m, g, l = envs.M, envs.G, envs.L
+    assert strategies.mechanical_energy(0.0, 0.0) == pytest.approx(m * g * l / 2)  # upright at rest
+    assert strategies.mechanical_energy(np.pi, 0.0) == pytest.approx(-m * g * l / 2)  # hanging at rest
+    # a swing that trades height for speed keeps it: from rest upright to the bottom, 1/2 I w^2 = m g l
+    w = np.sqrt(2 * m * g * l / (m * l**2 / 3))
+    assert strategies.mechanical_energy(np.pi, w) == pytest.approx(m * g * l / 2)
+    # unlike the paper's term, it has no torque in it
+    assert strategies.energy(0.0, 0.0, 1.0) != strategies.energy(0.0, 0.0, 0.0)

@@ -23,7 +23,7 @@ import numpy as np
 import pandas as pd
 
 from ..config import check_int
-from ..envs import DT, angle_normalize
+from ..envs import DT, G, L, M, angle_normalize
 from .analysis import cells_visited
 from .metrics import settling_step
 from .rollouts import Game
@@ -31,6 +31,7 @@ from .rollouts import Game
 __all__ = [
     "FINAL_STEPS",
     "energy",
+    "mechanical_energy",
     "winding",
     "strategy_row",
     "strategy_table",
@@ -76,6 +77,25 @@ def energy(theta, thetadot, u) -> np.ndarray:
     """
     theta, thetadot, u = (np.asarray(v, dtype=float) for v in (theta, thetadot, u))
     return 0.5 * thetadot**2 + np.cos(theta) + u
+
+
+def mechanical_energy(theta, thetadot) -> np.ndarray:
+    r"""The pendulum's mechanical energy (J), kinetic plus potential, zero at the pivot's height:
+
+    .. math:: E = \tfrac12 \tfrac{m l^2}{3} \dot\theta^2 + m g \tfrac{l}{2} \cos\theta
+
+    (a uniform rod of Gymnasium's mass and length about its end, :math:`\theta = 0` upright): the
+    reading of the paper's "energy" that a physicist would make, without its torque term. It is
+    :math:`m g l / 2` upright at rest and :math:`-m g l / 2` hanging at rest.
+
+    Examples
+    --------
+    >>> round(float(mechanical_energy(0.0, 0.0)), 3)  # upright at rest: m g l / 2
+    5.0
+    """
+    theta, thetadot = (np.asarray(v, dtype=float) for v in (theta, thetadot))
+    inertia = M * L**2 / 3
+    return 0.5 * inertia * thetadot**2 + M * G * (L / 2) * np.cos(theta)
 
 
 def winding(theta) -> int:
