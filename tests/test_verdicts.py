@@ -110,6 +110,15 @@ def test_the_strategy_claims():
         "reproduced", "not reproduced", "inconclusive"]
 
 
+def test_a_part_on_the_games_of_one_seed_is_not_decided():
+    one_seed = Interval(-0.097, -0.097, -0.097, 1, 1, "bootstrap")  # the one game both end upright
+    assert V.ddpg_not_exact(iv(0.05, 0.09), one_seed).parts["larger than DKRC's"] == "inconclusive"
+    assert V.ddpg_not_exact(iv(0.05, 0.09), one_seed).verdict == "inconclusive"
+    assert V.dkrc_exact_upright(iv(0, 0.12), Interval(0.05, 0.0, 0.09, 1, 1, "bootstrap")).verdict == "inconclusive"
+    two = Interval(-0.097, -0.12, -0.05, (2, 2), 0, "bootstrap of the difference")
+    assert V.ddpg_not_exact(iv(0.05, 0.09), two).verdict == "partly"
+
+
 def test_the_noise_and_lander_claims():
     assert verdicts_of(V.robust_noise(iv(0.8, 0.95), iv(0, 0.05), iv(0.7, 0.9)),
                        V.robust_noise(iv(0.01, 0.43), iv(0, 0.05), iv(-0.05, 0.3)),

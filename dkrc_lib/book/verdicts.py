@@ -26,7 +26,7 @@ __all__ = ["Judgement", "threshold", "judge", "el_eom", "zoh_matrices", "torque_
            "pcc_learned", "dkrc_b_matrix", "dkrc_samples", "all_starts", "dkrc_exact_upright",
            "mpc_plan_followed", "el_mpc_range", "dkrc_vs_el_time", "most_games", "ddpg_not_exact",
            "dkrc_less_training", "deployment_patterns", "energy_lower", "robust_noise", "lunar_lander",
-           "lander_plan_followed", "RULES"]
+           "lander_plan_followed", "RULES", "MIN_SEEDS"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +62,21 @@ def judge(**parts: str) -> Judgement:
 
 def _holds(flag: bool) -> str:
     return "holds" if flag else "fails"
+
+
+MIN_SEEDS = 2
+"""A part measured on a subset of the games (e.g. where both controllers end upright) is decided
+only when that subset spans at least this many training seeds: the bootstrap of one seed's games is
+no interval over seeds, and a firm outcome from it could flip with the next seed."""
+
+
+def _on_subset(interval: Interval | None, outcome) -> str:
+    """The outcome of a part measured on a subset of the games: inconclusive when there is no
+    such game, or the games come from fewer than :data:`MIN_SEEDS` training seeds."""
+    if interval is None:
+        return "inconclusive"
+    seeds = min(interval.seeds) if isinstance(interval.seeds, tuple) else interval.seeds
+    return "inconclusive" if seeds < MIN_SEEDS else outcome(interval)
 
 
 # chapter 1: the Euler-Lagrange model
@@ -163,9 +178,10 @@ def dkrc_vs_el_time(settles: Interval, ratio: Interval | None, el_settles: bool,
 
 def dkrc_exact_upright(upright: Interval, final_angle: Interval | None) -> Judgement:
     """DKRC ends upright (the success test) in more than ``share`` of the paper starts, and there at
-    the exact goal (mean final |theta| below ``exact_angle``; None: never upright)."""
-    exact = "fails" if final_angle is None else U.compare(
-        final_angle, threshold("dkrc-exact-upright", "exact_angle"), higher=False)
+    the exact goal (mean final |theta| below ``exact_angle``; None: never upright, the part fails;
+    upright in games of fewer than :data:`MIN_SEEDS` training seeds: undecided)."""
+    exact = "fails" if final_angle is None else _on_subset(final_angle, lambda iv: U.compare(
+        iv, threshold("dkrc-exact-upright", "exact_angle"), higher=False))
     return judge(**{"upright at the end": U.compare(upright, threshold("dkrc-exact-upright", "share")),
                     "exactly upright": exact})
 
@@ -181,9 +197,10 @@ def most_games(claim_id: str, share: Interval) -> Judgement:
 def ddpg_not_exact(ddpg_final: Interval | None, offset: Interval | None) -> Judgement:
     """DDPG keeps a residual angle (its mean final |theta| above ``offset_floor``) where it ends
     upright, larger than DKRC's where both end upright (``offset``: DDPG's final |theta| minus
-    ``offset_ratio`` times DKRC's, above 0). None: no such game, the part cannot be decided."""
-    floor = "inconclusive" if ddpg_final is None else U.compare(ddpg_final, threshold("ddpg-not-exact", "offset_floor"))
-    larger = "inconclusive" if offset is None else U.compare(offset, 0.0)
+    ``offset_ratio`` times DKRC's, above 0). None, or games of fewer than :data:`MIN_SEEDS`
+    training seeds: the part cannot be decided."""
+    floor = _on_subset(ddpg_final, lambda iv: U.compare(iv, threshold("ddpg-not-exact", "offset_floor")))
+    larger = _on_subset(offset, lambda iv: U.compare(iv, 0.0))
     return judge(**{"DDPG keeps an offset": floor, "larger than DKRC's": larger})
 
 
