@@ -97,14 +97,8 @@ def test_the_description_names_the_method_and_the_counts():
     assert uneven.games == 0 and uneven.describe("r").endswith("(95% bootstrap, 2 seeds)")
 
 
-def test_outcomes_combine_with_and_and_or():
-    assert U.all_of("holds", "holds") == "holds"
-    assert U.all_of("holds", "inconclusive") == "inconclusive"
-    assert U.all_of("inconclusive", "fails") == "fails"
-    assert U.any_of("fails", "holds") == "holds"
-    assert U.any_of("fails", "inconclusive") == "inconclusive"
-    assert U.any_of("fails", "fails") == "fails"
+def test_verdict_refuses_an_unknown_or_no_outcome():
     with pytest.raises(ValueError, match="an outcome must be one of"):
-        U.any_of("holds", "maybe")
+        U.verdict("holds", "maybe")
     with pytest.raises(ValueError, match="at least one outcome"):
-        U.all_of()
+        U.verdict()

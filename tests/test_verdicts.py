@@ -31,10 +31,20 @@ def test_every_claim_has_a_rule_and_its_thresholds_say_why():
         V.threshold("x", "margin")
 
 
+def test_the_controllers_judged_are_those_the_registry_names():
+    judged = 0
+    for c in paper.claims():
+        methods = c.get("methods", {})
+        named = V.LANDER_METHODS if c["chapter"] == "08_lunar_lander" else V.METHODS
+        if methods.get("paper", "").startswith(named["paper"] + " ") or methods.get("paper") == named["paper"]:
+            judged += 1
+            assert all(methods[m].split()[0] == named[m] for m in named), c["id"]
+    assert judged == 15  # every claim about a DKRC controller (not the lifts of chapter 2, not DDPG's own)
+
+
 def test_a_judgement_keeps_its_parts():
     j = V.judge(**{"first": "holds", "second": "fails"})
     assert j.verdict == "partly" and j.parts == {"first": "holds", "second": "fails"}
-    assert j.describe() == "first: holds; second: fails"
 
 
 def test_the_euler_lagrange_claims():
@@ -128,7 +138,9 @@ def test_the_noise_and_lander_claims():
     assert verdicts_of(V.lunar_lander(iv(0.92, 0.99), iv(220, 260)), V.lunar_lander(iv(0.33, 0.77), iv(205, 220)),
                        V.lunar_lander(iv(0, 0), iv(-723, -357)), V.lunar_lander(iv(0.33, 0.77), iv(97, 220))) == [
         "reproduced", "partly", "not reproduced", "inconclusive"]
-    assert verdicts_of(V.lander_plan_followed(iv(0.03, 0.04), True), V.lander_plan_followed(iv(0.03, 0.04), False),
-                       V.lander_plan_followed(iv(0.8, 1.2), False), V.lander_plan_followed(iv(0.4, 0.6), True)) == [
-        "reproduced", "partly", "not reproduced", "inconclusive"]
-    assert V.lander_plan_followed(None, False).verdict == "not reproduced"  # no plan reaches its end
+    grows, flat = iv(0.01, 0.02), iv(-0.01, -0.002)
+    assert verdicts_of(V.lander_plan_followed(iv(0.03, 0.04), grows), V.lander_plan_followed(iv(0.03, 0.04), flat),
+                       V.lander_plan_followed(iv(0.8, 1.2), flat), V.lander_plan_followed(iv(0.03, 0.04), iv(-0.01, 0.01)),
+                       V.lander_plan_followed(iv(0.4, 0.6), grows)) == [
+        "reproduced", "partly", "not reproduced", "inconclusive", "inconclusive"]
+    assert V.lander_plan_followed(None, None).verdict == "not reproduced"  # no plan reaches its end

@@ -26,7 +26,7 @@ __all__ = ["Judgement", "threshold", "judge", "el_eom", "zoh_matrices", "torque_
            "pcc_learned", "dkrc_b_matrix", "dkrc_samples", "all_starts", "dkrc_exact_upright",
            "mpc_plan_followed", "el_mpc_range", "dkrc_vs_el_time", "most_games", "ddpg_not_exact",
            "dkrc_less_training", "deployment_patterns", "energy_lower", "robust_noise", "lunar_lander",
-           "lander_plan_followed", "RULES", "MIN_SEEDS"]
+           "lander_plan_followed", "RULES", "MIN_SEEDS", "METHODS", "LANDER_METHODS"]
 
 
 @dataclass(frozen=True)
@@ -36,9 +36,12 @@ class Judgement:
     verdict: str
     parts: dict[str, str] = field(default_factory=dict)
 
-    def describe(self) -> str:
-        """The parts and their outcomes, one clause each (for the ledger's note)."""
-        return "; ".join(f"{p}: {o}" for p, o in self.parts.items())
+
+METHODS = {"paper": "dkrc-faithful-mpc", "working": "dkrc-mpc"}
+"""The controller each of a pendulum claim's two verdicts judges: the paper's DKRC as it states
+it, and the book's working DKRC (each registry entry's ``methods`` names it first)."""
+LANDER_METHODS = {"paper": "lander-dkrc-faithful-mpc", "working": "lander-dkrc-mpc"}
+"""The same for the lander's claims."""
 
 
 def threshold(claim_id: str, name: str) -> float:
@@ -241,14 +244,15 @@ def lunar_lander(landed: Interval, mean_return: Interval) -> Judgement:
                     "landed": U.compare(landed, threshold("lunar-lander", "land_share"))})
 
 
-def lander_plan_followed(near_far: Interval | None, grows: bool) -> Judgement:
+def lander_plan_followed(near_far: Interval | None, growth: Interval | None) -> Judgement:
     """The plan is followed precisely near its start (a game's gap over its first ``near_steps``
-    below ``drift_ratio`` times the gap over its last ``far_steps``; None: no game's plan reaches
-    its far end, nothing to compare, and the part fails) and drifts along it (``grows``: the gap in
-    the middle is above that near the start)."""
+    below ``drift_ratio`` times the gap over its last ``far_steps``) and drifts along it (a game's
+    mean gap in the middle of its plans minus that over their first ``near_steps``, above
+    ``growth``). None: no game's plans reach that far, nothing to compare, and the part fails."""
     precise = "fails" if near_far is None else U.compare(
         near_far, threshold("lander-plan-followed", "drift_ratio"), higher=False)
-    return judge(**{"precise near the start": precise, "drifts later": _holds(grows)})
+    drifts = "fails" if growth is None else U.compare(growth, threshold("lander-plan-followed", "growth"))
+    return judge(**{"precise near the start": precise, "drifts later": drifts})
 
 
 RULES = {

@@ -30,8 +30,7 @@ import numpy as np
 
 from ..config import check_int
 
-__all__ = ["Interval", "mean_interval", "difference_interval", "share_interval", "compare", "all_of", "any_of",
-           "verdict", "within",
+__all__ = ["Interval", "mean_interval", "difference_interval", "share_interval", "compare", "verdict", "within",
            "N_BOOT", "LEVEL"]
 
 N_BOOT = 4000
@@ -168,24 +167,6 @@ def _checked(outcomes, allow_empty: bool = False) -> tuple[str, ...]:
     if not outcomes and not allow_empty:
         raise ValueError("need at least one outcome")
     return outcomes
-
-
-def all_of(*outcomes: str) -> str:
-    """The outcome of "every condition holds": ``"holds"`` if all hold, ``"fails"`` if one fails,
-    else ``"inconclusive"``."""
-    outcomes = _checked(outcomes)
-    if all(o == "holds" for o in outcomes):
-        return "holds"
-    return "fails" if "fails" in outcomes else "inconclusive"
-
-
-def any_of(*outcomes: str) -> str:
-    """The outcome of "some condition holds": ``"holds"`` if one holds, ``"fails"`` if all fail,
-    else ``"inconclusive"``."""
-    outcomes = _checked(outcomes)
-    if "holds" in outcomes:
-        return "holds"
-    return "fails" if all(o == "fails" for o in outcomes) else "inconclusive"
 
 
 def within(interval: Interval, low: float, high: float) -> str:
