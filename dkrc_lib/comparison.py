@@ -14,16 +14,10 @@ from .config import check_int
 from .evaluate.metrics import mean_ci
 from .evaluate.rollouts import EVAL_SEED, evaluate
 from .paths import results_dir
-from .profiles import get_profile
+from .profiles import DEV_SEED, get_profile
 from .workers import run as run_in_workers
 
 __all__ = ["DEV_SEED", "code_key", "cache_key", "evaluate_all", "evaluate_controllers", "seed_games", "summarise"]
-
-DEV_SEED = 0
-"""Seed of the development games' random starts (``random_starts(n, DEV_SEED)``, the games the
-controllers were developed on): the book's choices (the ablation, the horizon study, the planner's
-settings) are made on them, never on the evaluation games of
-:data:`~dkrc_lib.evaluate.rollouts.EVAL_SEED` that the verdicts rest on."""
 
 _GAMES = "dkrc_lib.evaluate.rollouts"
 """The module that plays and summarises the games of an evaluation."""

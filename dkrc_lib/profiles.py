@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from .config import Config, check_choice, check_int
 
-__all__ = ["Profile", "PROFILES", "SEED_GROUPS", "get_profile", "profile_names"]
+__all__ = ["Profile", "PROFILES", "DEV_SEED", "SEED_GROUPS", "get_profile", "profile_names"]
 
 
 @dataclass(frozen=True)
@@ -86,6 +86,13 @@ class Profile(Config):
     """Training seeds of lander-ddpg and lander-sb3 (each costs minutes per seed)."""
     lander_ablation_games: int = 10
     """Games of each row of the lander's ablation."""
+    # -- choosing among candidate models (dkrc_lib.choice) --
+    candidates: int = 3
+    """Candidate models per training seed of a controller that chooses its model (dkrc-mpc): the
+    same data, another initialisation each."""
+    choice_games: int = 10
+    """Development games each candidate plays to be chosen (their transitions count as samples the
+    controller used)."""
 
     def verdict_seed_list(self) -> list[int]:
         """The ``verdict_seeds`` training seeds from ``first_seed`` on: those of the controllers of
@@ -116,6 +123,8 @@ class Profile(Config):
                      "lander_ddpg_steps", "lander_sb3_steps", "lander_eval_games", "lander_train_seeds",
                      "lander_rl_seeds", "lander_ablation_games"):
             check_int(name, getattr(self, name))
+        check_int("candidates", self.candidates)
+        check_int("choice_games", self.choice_games)
         if self.lander_sb3_steps % 16_384:
             raise ValueError(f"lander_sb3_steps must be whole PPO rollouts of 16 x 1024 steps, got {self.lander_sb3_steps}")
         for name in ("dp_actions", "dp_policy_actions"):
@@ -125,6 +134,12 @@ class Profile(Config):
         for n in self.dp_grid:
             check_int("dp_grid", n, minimum=2)
 
+
+DEV_SEED = 0
+"""Seed of the development games' random starts (``random_starts(n, DEV_SEED)``, the games the
+controllers were developed on): the book's choices (the ablation, the horizon study, the planner's
+settings, which candidate model a training seed keeps) are made on them, never on the evaluation
+games of :data:`~dkrc_lib.evaluate.rollouts.EVAL_SEED` that the verdicts rest on."""
 
 SEED_GROUPS = {
     "verdict": "controllers whose verdicts compare them with a threshold or with each other "
@@ -169,6 +184,8 @@ PROFILES: dict[str, Profile] = {
         lander_train_seeds=1,
         lander_rl_seeds=1,
         lander_ablation_games=2,
+        candidates=2,
+        choice_games=2,
     ),
     "paper": Profile(
         name="paper",

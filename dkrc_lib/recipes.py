@@ -55,10 +55,11 @@ def dkrc_config(variant: str, profile: str | Profile, lift_dim: int | None = Non
 
 
 def bilinear_config(variant: str, profile: str | Profile, lift_dim: int | None = None,
-                    transitions: int | None = None) -> BilinearConfig:
-    """The configuration of dkrc-mpc's bilinear lifted model (or its linear ablation) at a profile's scale."""
+                    transitions: int | None = None, candidate: int = 0) -> BilinearConfig:
+    """The configuration of dkrc-mpc's bilinear lifted model (or its linear ablation) at a profile's
+    scale; ``candidate``: which of a training seed's candidates (:mod:`dkrc_lib.choice`)."""
     return _lifted_config(BilinearConfig, BILINEAR_VARIANTS, "bilinear", variant, profile, lift_dim, transitions,
-                          steps=get_profile(profile).bilinear_steps)
+                          steps=get_profile(profile).bilinear_steps, candidate=check_int("candidate", candidate, 0))
 
 
 def ddpg_config(profile: str | Profile, steps: int | None = None) -> DDPGConfig:

@@ -18,10 +18,12 @@ from .config import check_choice, check_int, check_seed
 from .control.policy import READINGS
 from .profiles import SEED_GROUPS, Profile, get_profile
 from .recipes import dkrc_config
-from .trained import MODELS, load_model, model_config, model_files, resolve
+from .choice import Choice, check_candidate, choice_path, choose
+from .choice import prepare as prepare_choices
+from .trained import MODELS, load_model, model_config, model_files, resolve, train_models
 
 __all__ = ["SETTINGS", "CHOICES", "SYSTEMS", "Spec", "CONTROLLERS", "names", "describe", "seeds_for", "check_settings",
-           "load", "controller_artifacts", "code_modules", "available"]
+           "prepare", "load", "controller_artifacts", "code_modules", "available"]
 
 SETTINGS = {
     "lift_dim": "DKRC lift dimension N (the paper: 8)",
@@ -30,6 +32,8 @@ SETTINGS = {
     "steps": "DDPG environment steps (the paper: 5e4)",
     "reading": "how a pendulum controller reads (cos, sin): 'projected' on the unit circle (the default) or "
                "'raw' (the paper's)",
+    "candidate": "which of a training seed's candidate models a controller that chooses its model plays "
+                 "(default: the one chosen on development games, dkrc_lib.choice)",
 }
 """The settings a controller can be made with, instead of its profile's defaults."""
 CHOICES = {"reading": READINGS}
@@ -55,6 +59,9 @@ class Spec:
     """Its group of training seeds (:data:`dkrc_lib.profiles.SEED_GROUPS`); None: not learned."""
     check: Callable[[Profile, dict], object] | None = None
     """Checks settings that no model of its own checks (before any work)."""
+    chosen_by: str | None = None
+    """``"module:callable"`` whose development games choose its model among each training seed's
+    candidates (:mod:`dkrc_lib.choice`); None: it uses candidate 0."""
 
     @property
     def learned(self) -> bool:
@@ -70,6 +77,7 @@ class Spec:
 
 _POL, _LANDER = "dkrc_lib.control.policies", "dkrc_lib.control.lander"
 _LIFTED, _MPC = ("lift_dim", "transitions", "reading"), ("lift_dim", "transitions", "horizon", "reading")
+_CHOOSING = (*_MPC, "candidate")
 _ACTOR = "dkrc_lib.control.policy:ProjectedReading"
 
 
@@ -87,10 +95,11 @@ CONTROLLERS: dict[str, Spec] = {
     "dkrc-state-kept-lqr": Spec("DKRC, state kept in the lift, 10-step loss; LQR on that lifted model", "pendulum",
                                 f"{_POL}:LiftedLQR", "dkrc-state-kept", _LIFTED, "default"),
     "dkrc-mpc": Spec("DKRC with one global bilinear lifted model: MPC by iterative LQR on it, from both directions "
-                     "at a game's start, angle cost", "pendulum", f"{_POL}:dkrc_mpc", "bilinear", _MPC, "verdict"),
+                     "at a game's start, angle cost; its model chosen among candidates on development games",
+                     "pendulum", f"{_POL}:dkrc_mpc", "bilinear", _CHOOSING, "verdict", chosen_by=f"{_POL}:dkrc_mpc"),
     "dkrc-mpc-kalman": Spec("dkrc-mpc planning from an extended Kalman filter's estimate on its learned model (for noisy "
                             "observations; the filter chosen on development games)", "pendulum",
-                            f"{_POL}:dkrc_mpc_kalman", "bilinear", _MPC, "default"),
+                            f"{_POL}:dkrc_mpc_kalman", "bilinear", _CHOOSING, "default", chosen_by=f"{_POL}:dkrc_mpc"),
     "dkrc-linear-mpc": Spec("dkrc-mpc's lift and training with a linear lifted model (its ablation)", "pendulum",
                             f"{_POL}:dkrc_mpc", "linear", _MPC, "default"),
     "dkrc-local-mpc": Spec("DKRC-local: no learned lift; local least-squares models of the recorded transitions, "
@@ -168,13 +177,41 @@ def check_settings(name: str, settings: dict | None, profile: str | Profile = "p
         if key not in spec.settings:
             takes = ", ".join(spec.settings) or "none"
             raise ValueError(f"controller {name} takes no setting {key!r}; it takes: {takes}")
-        settings[key] = check_choice(key, value, CHOICES[key]) if key in CHOICES else check_int(key, value)
+        if key in CHOICES:
+            settings[key] = check_choice(key, value, CHOICES[key])
+        elif key == "candidate":
+            settings[key] = check_candidate(prof, value)
+        else:
+            settings[key] = check_int(key, value)
     model_settings, _ = _split(spec, settings)
     if model_settings:
         model_config(spec.model, prof, 0, model_settings)
     if spec.check is not None:
         spec.check(prof, settings)
     return settings
+
+
+def _choice(spec: Spec, prof: Profile, seed: int, model_settings: dict) -> Choice | None:
+    """The choice of a choosing controller's model, its candidate put into ``model_settings``
+    (None: the controller does not choose, or a candidate was asked for)."""
+    if spec.chosen_by is None or "candidate" in model_settings:
+        return None
+    choice = choose(spec.model, spec.chosen_by, prof, seed, model_settings)
+    model_settings["candidate"] = choice.candidate
+    return choice
+
+
+def prepare(name: str, profile: str | Profile, seeds=None, workers: int = 2) -> None:
+    """Train the learned models of controller ``name`` for its training seeds (default: all of the
+    profile's), and make the choices of a choosing one, ``workers`` at a time."""
+    spec, prof = _spec(name), get_profile(profile)
+    seeds = seeds_for(name, prof) if seeds is None else [check_seed(s) for s in seeds]
+    if spec.model is None or not spec.learned:
+        return
+    if spec.chosen_by is not None:
+        prepare_choices(spec.model, spec.chosen_by, prof, seeds, workers=workers)
+    else:
+        train_models([(spec.model, s) for s in seeds], prof, workers)
 
 
 def load(name: str, profile: str | Profile = "paper", seed: int = 0, settings: dict | None = None):
@@ -195,8 +232,12 @@ def load(name: str, profile: str | Profile = "paper", seed: int = 0, settings: d
     reading = settings.pop("reading", None)
     if spec.model is not None:
         model_settings, own = _split(spec, settings)
+        choice = _choice(spec, prof, seed, model_settings)
         model = load_model(spec.model, prof, seed, model_settings)
         controller = model if spec.make is None else resolve(spec.make)(model, **own)
+        if choice is not None:  # the development games that chose the model are samples it used
+            controller.train_samples += choice.transitions
+            controller.choice = choice
     else:
         controller = resolve(spec.make)(prof, seed, **settings)
     if reading is not None:
@@ -211,7 +252,11 @@ def controller_artifacts(name: str, profile: str | Profile, seed: int, settings:
     if spec.model is None:
         return []
     model_settings, _ = _split(spec, check_settings(name, settings, profile))
-    return model_files(spec.model, profile, seed, model_settings)
+    prof, seed = get_profile(profile), check_seed(seed)
+    choice = _choice(spec, prof, seed, model_settings)
+    chosen = [] if choice is None else [choice_path(spec.model, spec.chosen_by, prof, seed,
+                                                    {k: v for k, v in model_settings.items() if k != "candidate"})]
+    return model_files(spec.model, prof, seed, model_settings) + chosen
 
 
 def code_modules(name: str) -> list[str]:

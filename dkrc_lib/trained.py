@@ -43,11 +43,13 @@ from .paths import artifacts_dir
 from .profiles import Profile, get_profile
 from .reads import record_read
 
-__all__ = ["MODEL_SETTINGS", "ModelSpec", "MODELS", "resolve", "model_config", "model_key", "model_stem",
+__all__ = ["MODEL_SETTINGS", "SETTING_MINIMUM", "ModelSpec", "MODELS", "resolve", "model_config", "model_key", "model_stem",
            "model_files", "load_model", "train_models"]
 
-MODEL_SETTINGS = ("lift_dim", "transitions", "steps")
+MODEL_SETTINGS = ("lift_dim", "transitions", "steps", "candidate")
 """The settings that change a trained model (see :data:`dkrc_lib.registry.SETTINGS`)."""
+SETTING_MINIMUM = {"candidate": 0}
+"""The smallest value of an integer setting where it is not 1 (candidates count from 0)."""
 
 
 def resolve(path: str) -> Callable:
@@ -88,6 +90,11 @@ def _lifted(fn, variant: str):
     return lambda P, s, o: fn(variant, P, o.get("lift_dim"), o.get("transitions"))
 
 
+def _bilinear(variant: str):
+    return lambda P, s, o: recipes.bilinear_config(variant, P, o.get("lift_dim"), o.get("transitions"),
+                                                   o.get("candidate", 0))
+
+
 _LIFTED = ("lift_dim", "transitions")
 _DKRC, _BILINEAR, _ACTOR = "dkrc_lib.learn.dkrc", "dkrc_lib.learn.bilinear", "dkrc_lib.learn.actor:ActorPolicy"
 
@@ -99,11 +106,11 @@ MODELS: dict[str, ModelSpec] = {
                                  _lifted(recipes.dkrc_config, "state-kept"), f"{_DKRC}:DKRCModel",
                                  f"{_DKRC}:train_dkrc", _LIFTED),
     "bilinear": ModelSpec("dkrc-mpc's global lifted model, bilinear in the torque", "pendulum",
-                          _lifted(recipes.bilinear_config, "bilinear"), f"{_BILINEAR}:BilinearModel",
-                          f"{_BILINEAR}:train_bilinear", _LIFTED),
+                          _bilinear("bilinear"), f"{_BILINEAR}:BilinearModel",
+                          f"{_BILINEAR}:train_bilinear", (*_LIFTED, "candidate")),
     "linear": ModelSpec("dkrc-mpc's lift and training with a linear lifted model", "pendulum",
-                        _lifted(recipes.bilinear_config, "linear"), f"{_BILINEAR}:BilinearModel",
-                        f"{_BILINEAR}:train_bilinear", _LIFTED),
+                        _bilinear("linear"), f"{_BILINEAR}:BilinearModel",
+                        f"{_BILINEAR}:train_bilinear", (*_LIFTED, "candidate")),
     "ddpg": ModelSpec("DDPG with the paper's hyperparameters", "pendulum",
                       lambda P, s, o: recipes.ddpg_config(P, o.get("steps")), _ACTOR,
                       "dkrc_lib.learn.ddpg:train_ddpg", ("steps",)),
@@ -141,7 +148,7 @@ def _settings(name: str, settings: dict | None) -> dict:
         if key not in spec.settings:
             takes = ", ".join(spec.settings) or "none"
             raise ValueError(f"model {name} takes no setting {key!r}; it takes: {takes}")
-        out[key] = check_int(key, value)
+        out[key] = check_int(key, value, SETTING_MINIMUM.get(key, 1))
     return out
 
 
@@ -214,22 +221,22 @@ def load_model(name: str, profile: str | Profile = "paper", seed: int = 0, setti
     return model
 
 
-def _train_one(job: tuple[str, str, int]) -> int:
-    name, profile, seed = job
-    load_model(name, profile, seed)
+def _train_one(job: tuple[str, str, int, dict]) -> int:
+    name, profile, seed, settings = job
+    load_model(name, profile, seed, settings)
     return seed
 
 
 def train_models(jobs, profile: str | Profile, workers: int = 2) -> None:
-    """Train the missing artifacts of ``(model, seed)`` jobs, ``workers`` at a time
-    (:func:`dkrc_lib.workers.run`), in the order given (put the longest first: the workers then
-    finish together). Each training is independent and deterministic, so running them side by
-    side gives the same artifacts as running them one after the other."""
+    """Train the missing artifacts of ``(model, seed)`` or ``(model, seed, settings)`` jobs,
+    ``workers`` at a time (:func:`dkrc_lib.workers.run`), in the order given (put the longest
+    first: the workers then finish together). Each training is independent and deterministic, so
+    running them side by side gives the same artifacts as running them one after the other."""
     prof = get_profile(profile)
     check_int("workers", workers)
     todo = []
-    for name, seed in jobs:
-        _spec(name)  # an unknown model is refused before any training
-        if not model_files(name, prof, check_seed(seed))[0].exists():
-            todo.append((name, prof.name, seed))
+    for name, seed, *more in jobs:
+        settings = _settings(name, more[0] if more else None)  # refused before any training
+        if not model_files(name, prof, check_seed(seed), settings)[0].exists():
+            todo.append((name, prof.name, seed, settings))
     run_in_workers(_train_one, todo, workers)

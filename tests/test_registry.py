@@ -204,7 +204,7 @@ def test_training_trains_only_what_is_missing(tiny_profile, data_dir, monkeypatc
     done = []
     monkeypatch.setattr(trained, "_train_one", lambda args: done.append(args))
     trained.train_models([("dkrc-faithful", 0), ("dkrc-faithful", 1)], "tiny", workers=1)
-    assert done == [("dkrc-faithful", "tiny", 1)]
+    assert done == [("dkrc-faithful", "tiny", 1, {})]
     with pytest.raises(ValueError, match="workers must be an integer >= 1"):
         trained.train_models([("dkrc-faithful", 0)], "tiny", workers=0)
     with pytest.raises(ValueError, match="seed must be an integer >= 0"):

@@ -84,12 +84,17 @@ class BilinearConfig(Config):
     without improvement."""
     patience: int = 5
     """Validation checks without improvement before training stops (with early stopping)."""
+    candidate: int = 0
+    """Which of a training seed's candidate models this is (:mod:`dkrc_lib.choice`): every candidate
+    learns from the seed's data with its validation split; candidate 0 starts from the seed's own
+    initialisation and batch order, another from :func:`init_seed`."""
 
     def __post_init__(self):
         if not isinstance(self.early_stopping, bool):
             raise TypeError(f"early_stopping must be a bool, got {self.early_stopping!r}")
         for name in ("lift_dim", "pred_steps", "steps", "n_transitions", "episode_steps", "patience"):
             check_int(name, getattr(self, name))
+        check_int("candidate", self.candidate, minimum=0)
         for width in self.hidden:
             check_int("hidden", width)
         check_choice("form", self.form, FORMS)
@@ -304,6 +309,14 @@ def _multi_step_loss(lift, data_obs, data_u, M_fit, steps, cfg, starts):
     return loss / steps
 
 
+def init_seed(seed: int, candidate: int) -> int:
+    """The seed of a candidate model's initialisation and batch order: the training seed itself
+    for candidate 0, else one drawn from (seed, candidate)."""
+    if candidate == 0:
+        return seed
+    return int(np.random.SeedSequence([seed, candidate]).generate_state(1)[0] % 2**31)
+
+
 def train_bilinear(cfg: BilinearConfig, seed: int = 0, data: Transitions | None = None, goal=GOAL_OBS,
                    scale=PENDULUM_SCALE, progress: bool = False) -> BilinearModel:
     """Collect the pendulum's data (unless given), train the lift and fit the final ``A, B, N``.
@@ -315,7 +328,8 @@ def train_bilinear(cfg: BilinearConfig, seed: int = 0, data: Transitions | None 
 
     seed = check_seed(seed)
     use_fast_cpu()
-    torch.manual_seed(seed)
+    init = init_seed(seed, cfg.candidate)
+    torch.manual_seed(init)
     start = time.perf_counter()
     if data is None:
         data = collect_transitions(cfg.n_transitions, cfg.episode_steps, seed, cfg.starts)
@@ -331,7 +345,7 @@ def train_bilinear(cfg: BilinearConfig, seed: int = 0, data: Transitions | None 
     obs, u = torch.as_tensor(train.obs), torch.as_tensor(train.u)
     v_obs, v_u = torch.as_tensor(val.obs), torch.as_tensor(val.u)
     E = obs.shape[0]
-    gen = torch.Generator().manual_seed(seed)
+    gen = torch.Generator().manual_seed(init)
 
     def fitted(o, uu):
         z = lift(o.reshape(-1, o.shape[-1])).reshape(o.shape[0], o.shape[1], -1)

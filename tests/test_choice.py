@@ -1,0 +1,75 @@
+"""Choosing a training seed's candidate model on development games (dkrc_lib.choice)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from dkrc_lib import choice, registry, trained
+from dkrc_lib.artifacts import ArtifactError
+from dkrc_lib.learn.bilinear import init_seed
+
+MAKE = "dkrc_lib.control.policies:dkrc_mpc"
+
+
+def test_candidate_zero_is_the_seed_itself_and_the_others_differ():
+    assert init_seed(7, 0) == 7
+    others = {init_seed(7, c) for c in (1, 2, 3)} | {init_seed(8, 1)}
+    assert len(others) == 4 and 7 not in others
+
+
+def test_the_highest_success_rate_wins_and_the_mean_return_breaks_a_tie():
+    rows = [{"success_rate": 0.9, "mean_return": -150.0, "steps": 40},
+            {"success_rate": 1.0, "mean_return": -300.0, "steps": 40},
+            {"success_rate": 1.0, "mean_return": -200.0, "steps": 40}]
+    made = choice._decide(rows, games=2)
+    assert made.candidate == 2 and made.transitions == 120 and made.success_rates == (0.9, 1.0, 1.0)
+
+
+def test_a_choice_is_made_once_kept_and_used_by_the_controller(tiny_profile, monkeypatch):
+    made = choice.choose("bilinear", MAKE, "tiny", 0)
+    assert len(made.success_rates) == tiny_profile.candidates == 2 and made.games == tiny_profile.choice_games
+    assert made.transitions == tiny_profile.candidates * tiny_profile.choice_games * 200  # whole games
+    a, b = (trained.load_model("bilinear", "tiny", 0, {"candidate": c}) for c in (0, 1))
+    assert a.history["n_train"] == b.history["n_train"] and not np.allclose(a.A, b.A)  # same data, other start
+
+    monkeypatch.setattr(choice, "_play", lambda job: pytest.fail("a kept choice is played again"))
+    assert choice.choose("bilinear", MAKE, "tiny", 0) == made
+    c = registry.load("dkrc-mpc", "tiny", 0)
+    assert c.choice == made and c.train_samples == tiny_profile.dkrc_transitions + made.transitions
+    chosen = trained.load_model("bilinear", "tiny", 0, {"candidate": made.candidate})
+    assert np.array_equal(c.model.A, chosen.A)
+    files = registry.controller_artifacts("dkrc-mpc", "tiny", 0)
+    assert choice.choice_path("bilinear", MAKE, "tiny", 0) in files
+    other = registry.load("dkrc-mpc", "tiny", 0, {"candidate": 1 - made.candidate})
+    assert not hasattr(other, "choice") and other.train_samples == tiny_profile.dkrc_transitions
+
+
+def test_side_by_side_choices_equal_serial_ones(tiny_profile):
+    both = choice.prepare("bilinear", MAKE, "tiny", [0, 1], workers=2)
+    for s in (0, 1):
+        path = choice.choice_path("bilinear", MAKE, "tiny", s)
+        kept = json.loads(path.read_text())
+        path.unlink()
+        assert choice.choose("bilinear", MAKE, "tiny", s) == both[s]
+        assert json.loads(path.read_text()) == kept
+
+
+def test_bad_candidates_and_kept_choices_are_refused(tiny_profile):
+    with pytest.raises(ValueError, match="candidate must be below the profile's 2 candidates, got 2"):
+        registry.load("dkrc-mpc", "tiny", 0, {"candidate": 2})
+    with pytest.raises(ValueError, match="candidate must be an integer >= 0"):
+        registry.load("dkrc-mpc", "tiny", 0, {"candidate": -1})
+    with pytest.raises(ValueError, match="controller dkrc-faithful-mpc takes no setting 'candidate'"):
+        registry.load("dkrc-faithful-mpc", "tiny", 0, {"candidate": 1})
+    made = choice.choose("bilinear", MAKE, "tiny", 0)
+    path = choice.choice_path("bilinear", MAKE, "tiny", 0)
+    path.write_text(json.dumps({**made.__dict__, "candidate": 7}))
+    with pytest.raises(ArtifactError, match="names no candidate of the profile's 2"):
+        registry.load("dkrc-mpc", "tiny", 0)
+    path.write_text("{not json")
+    with pytest.raises(ArtifactError, match="corrupt JSON"):
+        choice.choose("bilinear", MAKE, "tiny", 0)
+    path.write_text(json.dumps({"candidate": 0}))
+    with pytest.raises(ArtifactError, match="corrupt choice"):
+        choice.choose("bilinear", MAKE, "tiny", 0)
