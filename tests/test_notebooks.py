@@ -113,7 +113,7 @@ def test_book_builds_strictly_and_offline(book):
 
 
 @pytest.mark.parametrize("chapter", [c for c in pipeline.chapters() if c not in NOT_OURS])
-def test_code_fits_the_column_and_every_figure_is_cited(chapter):
+def test_code_fits_the_column_cells_are_short_and_every_figure_is_cited(chapter):
     notebook = jupytext.read(pipeline.NOTEBOOK_DIR / f"{chapter}.md")
     prose = "\n".join(c.source for c in notebook.cells if c.cell_type == "markdown")
     for cell in notebook.cells:
@@ -121,6 +121,8 @@ def test_code_fits_the_column_and_every_figure_is_cited(chapter):
             continue
         long = [line for line in cell.source.splitlines() if len(line) > 88]
         assert long == [], f"{chapter}: lines longer than 88 characters: {long}"
+        lines = len(cell.source.splitlines())
+        assert lines <= 40, f"{chapter}: a code cell of {lines} lines (at most 40): {cell.source[:60]}"
         figure = cell.metadata.get("mystnb", {}).get("figure")
         if "plt.subplots" in cell.source or "plt.figure" in cell.source:
             assert figure and figure.get("name"), f"{chapter}: a figure without a name: {cell.source[:60]}"
