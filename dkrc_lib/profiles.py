@@ -87,9 +87,11 @@ class Profile(Config):
     lander_ablation_games: int = 10
     """Games of each row of the lander's ablation."""
     # -- choosing among candidate models (dkrc_lib.choice) --
-    candidates: int = 3
+    candidates: int = 2
     """Candidate models per training seed of a controller that chooses its model (dkrc-mpc): the
-    same data, another initialisation each."""
+    same data, another initialisation each. Two in the paper profile: each more costs about five
+    minutes of a cold build on 2 cores (ten more trainings), which the 60-minute budget leaves no
+    room for; with one training seed in ten weak, two candidates leave about one in a hundred."""
     choice_games: int = 10
     """Development games each candidate plays to be chosen (their transitions count as samples the
     controller used)."""
@@ -184,7 +186,6 @@ PROFILES: dict[str, Profile] = {
         lander_train_seeds=1,
         lander_rl_seeds=1,
         lander_ablation_games=2,
-        candidates=2,
         choice_games=2,
     ),
     "paper": Profile(
