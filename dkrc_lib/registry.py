@@ -192,13 +192,11 @@ def check_settings(name: str, settings: dict | None, profile: str | Profile = "p
 
 
 def _choice(spec: Spec, prof: Profile, seed: int, model_settings: dict) -> Choice | None:
-    """The choice of a choosing controller's model, its candidate put into ``model_settings``
-    (None: the controller does not choose, or a candidate was asked for)."""
+    """The choice of a choosing controller's model (None: the controller does not choose, or a
+    candidate was asked for)."""
     if spec.chosen_by is None or "candidate" in model_settings:
         return None
-    choice = choose(spec.model, spec.chosen_by, prof, seed, model_settings)
-    model_settings["candidate"] = choice.candidate
-    return choice
+    return choose(spec.model, spec.chosen_by, prof, seed, model_settings)
 
 
 def prepare(name: str, profile: str | Profile, seeds=None, workers: int = 2) -> None:
@@ -233,6 +231,8 @@ def load(name: str, profile: str | Profile = "paper", seed: int = 0, settings: d
     if spec.model is not None:
         model_settings, own = _split(spec, settings)
         choice = _choice(spec, prof, seed, model_settings)
+        if choice is not None:
+            model_settings = {**model_settings, "candidate": choice.candidate}
         model = load_model(spec.model, prof, seed, model_settings)
         controller = model if spec.make is None else resolve(spec.make)(model, **own)
         if choice is not None:  # the development games that chose the model are samples it used
@@ -254,9 +254,10 @@ def controller_artifacts(name: str, profile: str | Profile, seed: int, settings:
     model_settings, _ = _split(spec, check_settings(name, settings, profile))
     prof, seed = get_profile(profile), check_seed(seed)
     choice = _choice(spec, prof, seed, model_settings)
-    chosen = [] if choice is None else [choice_path(spec.model, spec.chosen_by, prof, seed,
-                                                    {k: v for k, v in model_settings.items() if k != "candidate"})]
-    return model_files(spec.model, prof, seed, model_settings) + chosen
+    if choice is None:
+        return model_files(spec.model, prof, seed, model_settings)
+    return [*model_files(spec.model, prof, seed, {**model_settings, "candidate": choice.candidate}),
+            choice_path(spec.model, spec.chosen_by, prof, seed, model_settings)]
 
 
 def code_modules(name: str) -> list[str]:
