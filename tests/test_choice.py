@@ -73,3 +73,21 @@ def test_bad_candidates_and_kept_choices_are_refused(tiny_profile):
     path.write_text(json.dumps({"candidate": 0}))
     with pytest.raises(ArtifactError, match="corrupt choice"):
         choice.choose("bilinear", MAKE, "tiny", 0)
+
+
+def test_it_keeps_the_candidate_that_controls_when_the_others_do_not(tiny_profile, monkeypatch):
+    """Two candidates whose closed-loop quality is known: candidate 1 plans on the exact pendulum
+    (it swings up), candidate 0 leaves the pendulum hanging (zero torque)."""
+    from dkrc_lib.control import local, policies
+    from dkrc_lib.control.policy import Policy
+
+    class Hanging(Policy):
+        def act(self, obs):
+            return np.zeros(1)
+
+    def known(model, horizon=None, estimator=None):
+        return policies.BilinearMPC(local.ExactPendulum(), planner="ilqr") if model.cfg.candidate else Hanging()
+
+    monkeypatch.setattr(policies, "dkrc_mpc", known)
+    made = choice.choose("bilinear", MAKE, "tiny", 3)
+    assert made.candidate == 1 and made.success_rates == (0.0, 1.0)
