@@ -222,3 +222,25 @@ def test_dkrc_mpc_plans_start_at_the_measured_state(tiny_lander):
     assert set(res) >= {"returns", "successes", "mean", "ci95", "success_rate", "crash_rate", "mean_fuel", "median_ms"}
     assert res["returns"].shape == (2,) and 0 <= res["success_rate"] <= 1
     assert [g.ret for g in res["games"]] == list(res["returns"])
+
+
+def test_the_reward_is_the_potentials_change_minus_the_fuel_on_recorded_steps():
+    from dkrc_lib.models.costs import lander_potential, lander_step_reward
+
+    env = envs.make_lander(seed=3)
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    checked = 0
+    for _ in range(120):
+        action = rng.uniform(-1, 1, 2).astype(np.float32)
+        nxt, reward, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            break
+        # the environment computes it from the float64 state; the observation is its float32 copy
+        assert lander_step_reward(obs, nxt, action) == pytest.approx(reward, abs=2e-3)
+        obs, checked = nxt, checked + 1
+    assert checked > 50
+    assert envs.fuel_cost([-1.0, 0.3]) == 0.0 and envs.fuel_cost([-0.2, -0.5]) == 0.0  # engines off
+    assert lander_potential(np.array([0, 0, 0, 0, 0, 0, 1, 1.0])) == 20.0
+    with pytest.raises(ValueError, match="expected lander observations of length 8"):
+        lander_potential(np.zeros(6))

@@ -1,16 +1,20 @@
-"""The environment's cost as the controllers use it: quadratic weights and a local quadratic model.
+"""The environments' costs as the controllers use them: the pendulum's as quadratic weights and a
+local quadratic model, the lander's reward as a potential and a fuel cost.
 
-Every weight comes from :data:`dkrc_lib.envs.COST_THETA`, ``COST_THETADOT`` and
-``COST_TORQUE``, the environment's own ``th^2 + 0.1 thdot^2 + 0.001 u^2``.
+Every pendulum weight comes from :data:`dkrc_lib.envs.COST_THETA`, ``COST_THETADOT`` and
+``COST_TORQUE``, the environment's own ``th^2 + 0.1 thdot^2 + 0.001 u^2``. The lander's reward of
+a step that does not end the game is the change of a potential of the observation minus the fuel
+burnt (:func:`lander_potential`, :func:`lander_step_reward`), so the reward of a stretch of steps
+is the potential at its end minus that at its start, minus the fuel of its steps.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..envs import COST_THETA, COST_THETADOT, COST_TORQUE, GOAL_OBS, unit_circle
+from ..envs import COST_THETA, COST_THETADOT, COST_TORQUE, GOAL_OBS, LANDER_OBS, fuel_cost, unit_circle
 
-__all__ = ["STATE_Q", "OBS_Q", "TORQUE_R", "angle_stage_cost"]
+__all__ = ["STATE_Q", "OBS_Q", "TORQUE_R", "angle_stage_cost", "lander_potential", "lander_step_reward"]
 
 STATE_Q = np.diag([COST_THETA, COST_THETADOT])
 """Weights on the state (theta, thetadot)."""
@@ -49,3 +53,21 @@ def angle_stage_cost(points) -> tuple[np.ndarray, np.ndarray]:
     h = th - np.einsum("hi,hi->h", g, points - GOAL_OBS)
     Ws = COST_THETA * g[:, :, None] * g[:, None, :] + np.diag([0.0, 0.0, COST_THETADOT])[None]
     return Ws, 2 * COST_THETA * h[:, None] * g
+
+
+def lander_potential(obs) -> np.ndarray:
+    """Gymnasium's shaping potential of lander observation(s) (..., 8): ``-100 |(x, y)| - 100
+    |(vx, vy)| - 100 |angle| + 10 (left leg + right leg)``; 0 on the pad's centre at rest, upright,
+    both legs down +20."""
+    obs = np.asarray(obs, dtype=float)
+    if obs.shape[-1] != LANDER_OBS:
+        raise ValueError(f"expected lander observations of length {LANDER_OBS}, got shape {obs.shape}")
+    return (-100.0 * np.hypot(obs[..., 0], obs[..., 1]) - 100.0 * np.hypot(obs[..., 2], obs[..., 3])
+            - 100.0 * np.abs(obs[..., 4]) + 10.0 * obs[..., 6] + 10.0 * obs[..., 7])
+
+
+def lander_step_reward(obs, next_obs, action) -> np.ndarray:
+    """The reward of lander step(s) that do not end the game: the potential's change minus the fuel
+    (:func:`~dkrc_lib.envs.fuel_cost`: zero with the engines off). A step that ends the game is
+    rewarded -100 (a crash, or out of the screen) or +100 (at rest) instead."""
+    return lander_potential(next_obs) - lander_potential(obs) - fuel_cost(action)
