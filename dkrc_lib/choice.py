@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 from dataclasses import dataclass
 
 from .artifacts import ArtifactError, read_json, write_json
@@ -49,6 +50,9 @@ class Choice:
     """Development games each candidate played."""
     transitions: int
     """Environment transitions all candidates' games took (samples the controller used)."""
+    seconds: float
+    """What training every candidate and playing its games took (s; measured, so it varies from
+    run to run)."""
 
 
 def check_candidate(profile: str | Profile, candidate) -> int:
@@ -76,7 +80,7 @@ def choice_path(model: str, make: str, profile: str | Profile, seed: int, settin
     what = {
         "candidates": [model_stem(model, prof, seed, _settings(settings, c)).name for c in range(prof.candidates)],
         "make": make, "code": library().key([make.partition(":")[0], _GAMES]),
-        "games": prof.choice_games, "dev_seed": DEV_SEED,
+        "games": prof.choice_games, "dev_seed": DEV_SEED, "format": 2,
     }
     key = hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:12]
     return artifacts_dir(prof.name) / f"choice-{model}-seed{seed}-{key}.json"
@@ -87,16 +91,19 @@ def _play(job) -> dict:
 
     model, make, profile, seed, settings = job
     prof = get_profile(profile)
-    controller = resolve(make)(load_model(model, prof, seed, settings))
-    res = evaluate(controller, prof.choice_games, DEV_SEED, system=MODELS[model].system)
-    return {"success_rate": res["success_rate"], "mean_return": float(res["mean"]), "steps": int(res["steps"].sum())}
+    started = time.perf_counter()
+    trained_model = load_model(model, prof, seed, settings)
+    res = evaluate(resolve(make)(trained_model), prof.choice_games, DEV_SEED, system=MODELS[model].system)
+    return {"success_rate": res["success_rate"], "mean_return": float(res["mean"]), "steps": int(res["steps"].sum()),
+            "seconds": trained_model.train_seconds + time.perf_counter() - started}
 
 
 def _load(path, prof: Profile) -> Choice:
     stored = read_json(path)
     try:
         choice = Choice(int(stored["candidate"]), tuple(map(float, stored["success_rates"])),
-                        tuple(map(float, stored["mean_returns"])), int(stored["games"]), int(stored["transitions"]))
+                        tuple(map(float, stored["mean_returns"])), int(stored["games"]), int(stored["transitions"]),
+                        float(stored["seconds"]))
     except (KeyError, TypeError, ValueError) as err:
         raise ArtifactError(f"corrupt choice in {path}: {err!r} (delete it to choose again)") from None
     if not 0 <= choice.candidate < prof.candidates or len(choice.success_rates) != prof.candidates:
@@ -110,7 +117,7 @@ def _decide(played: list[dict], games: int) -> Choice:
     rates = tuple(p["success_rate"] for p in played)
     means = tuple(p["mean_return"] for p in played)
     best = max(range(len(played)), key=lambda c: (rates[c], means[c]))
-    return Choice(best, rates, means, games, sum(p["steps"] for p in played))
+    return Choice(best, rates, means, games, sum(p["steps"] for p in played), sum(p["seconds"] for p in played))
 
 
 def prepare(model: str, make: str, profile: str | Profile, seeds, settings: dict | None = None,

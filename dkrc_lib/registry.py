@@ -235,8 +235,9 @@ def load(name: str, profile: str | Profile = "paper", seed: int = 0, settings: d
             model_settings = {**model_settings, "candidate": choice.candidate}
         model = load_model(spec.model, prof, seed, model_settings)
         controller = model if spec.make is None else resolve(spec.make)(model, **own)
-        if choice is not None:  # the development games that chose the model are samples it used
-            controller.train_samples += choice.transitions
+        if choice is not None:  # the games that chose the model are samples it used; every
+            controller.train_samples += choice.transitions  # candidate's training is its cost
+            controller.train_seconds = choice.seconds
             controller.choice = choice
     else:
         controller = resolve(spec.make)(prof, seed, **settings)

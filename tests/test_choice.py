@@ -19,11 +19,12 @@ def test_candidate_zero_is_the_seed_itself_and_the_others_differ():
 
 
 def test_the_highest_success_rate_wins_and_the_mean_return_breaks_a_tie():
-    rows = [{"success_rate": 0.9, "mean_return": -150.0, "steps": 40},
-            {"success_rate": 1.0, "mean_return": -300.0, "steps": 40},
-            {"success_rate": 1.0, "mean_return": -200.0, "steps": 40}]
+    rows = [{"success_rate": 0.9, "mean_return": -150.0, "steps": 40, "seconds": 1.0},
+            {"success_rate": 1.0, "mean_return": -300.0, "steps": 40, "seconds": 2.0},
+            {"success_rate": 1.0, "mean_return": -200.0, "steps": 40, "seconds": 3.0}]
     made = choice._decide(rows, games=2)
     assert made.candidate == 2 and made.transitions == 120 and made.success_rates == (0.9, 1.0, 1.0)
+    assert made.seconds == 6.0
 
 
 def test_a_choice_is_made_once_kept_and_used_by_the_controller(tiny_profile, monkeypatch):
@@ -37,6 +38,7 @@ def test_a_choice_is_made_once_kept_and_used_by_the_controller(tiny_profile, mon
     assert choice.choose("bilinear", MAKE, "tiny", 0) == made
     c = registry.load("dkrc-mpc", "tiny", 0)
     assert c.choice == made and c.train_samples == tiny_profile.dkrc_transitions + made.transitions
+    assert c.train_seconds == made.seconds > a.train_seconds + b.train_seconds  # and the games' time
     chosen = trained.load_model("bilinear", "tiny", 0, {"candidate": made.candidate})
     assert np.array_equal(c.model.A, chosen.A)
     files = registry.controller_artifacts("dkrc-mpc", "tiny", 0)
@@ -51,8 +53,11 @@ def test_side_by_side_choices_equal_serial_ones(tiny_profile):
         path = choice.choice_path("bilinear", MAKE, "tiny", s)
         kept = json.loads(path.read_text())
         path.unlink()
-        assert choice.choose("bilinear", MAKE, "tiny", s) == both[s]
-        assert json.loads(path.read_text()) == kept
+        again = choice.choose("bilinear", MAKE, "tiny", s)
+        assert again.candidate == both[s].candidate and again.success_rates == both[s].success_rates
+        assert again.mean_returns == both[s].mean_returns and again.transitions == both[s].transitions
+        assert {k: v for k, v in json.loads(path.read_text()).items() if k != "seconds"} == {
+            k: v for k, v in kept.items() if k != "seconds"}  # the time is measured
 
 
 def test_bad_candidates_and_kept_choices_are_refused(tiny_profile):
