@@ -1,8 +1,7 @@
 """Choosing one of a training seed's candidate models on development games.
 
 A lifted model whose validation loss looks as good as the others' can still fail in closed loop
-(chapter 3: one training seed of ten succeeds in 82% of the evaluation games, the other nine in
-all, and its validation loss is the lowest of the three candidates tried for it). For a
+(chapter 4's table of every seed's candidates shows each one's validation loss beside its games). For a
 controller whose registry entry says so, each training seed trains ``profile.candidates``
 candidate models on the same data and validation split, each from another initialisation
 (:attr:`~dkrc_lib.learn.bilinear.BilinearConfig.candidate`); the controller plays
@@ -136,15 +135,15 @@ def prepare(model: str, make: str, profile: str | Profile, seeds, settings: dict
     prof = get_profile(profile)
     seeds = [check_seed(s) for s in seeds]
     n = prof.candidates
-    todo = [s for s in seeds if not choice_path(model, make, prof, s, settings).exists()]
+    paths = {s: choice_path(model, make, prof, s, settings) for s in seeds}
+    todo = [s for s in seeds if not paths[s].exists()]
     train_models([(model, s, _settings(settings, c)) for s in todo for c in range(n)], prof, workers)
     played = run_in_workers(_play, [(model, make, prof.name, s, _settings(settings, c))
                                     for s in todo for c in range(n)], workers)
     for i, s in enumerate(todo):
         choice = _decide(played[i * n:(i + 1) * n], prof.choice_games)
-        write_json(choice_path(model, make, prof, s, settings),
-                   {"model": model, "make": make, "seed": s, **choice.__dict__})
-    return {s: _load(choice_path(model, make, prof, s, settings), prof) for s in seeds}
+        write_json(paths[s], {"model": model, "make": make, "seed": s, **choice.__dict__})
+    return {s: _load(paths[s], prof) for s in seeds}
 
 
 def choose(model: str, make: str, profile: str | Profile, seed: int, settings: dict | None = None) -> Choice:
