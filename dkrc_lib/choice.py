@@ -10,8 +10,15 @@ never the evaluation games) with each candidate and keeps the one with the highe
 ties broken by the higher mean return. Those games are environment transitions the controller
 used: :attr:`Choice.transitions` counts them.
 
+How many candidates and games, and when to stop, is the model's system's :class:`Rule`
+(:func:`rule`): the pendulum's ``dkrc-mpc`` plays every candidate; the lander's ``lander-dkrc-mpc``
+plays its candidates in turn, keeps the first that lands every choice game, and plays a further one
+only while its games, at their longest, fit in the seed's budget of transitions
+(``profile.lander_budget``, its exploratory data included), so that what it used is bounded before
+it is spent.
+
 The choice is kept in ``data/artifacts/<profile>/choice-<model>-seed<seed>-<key>.json``; the key
-hashes the candidates' artifacts' keys, the code that plays the games and the games themselves.
+hashes the candidates' artifacts' keys, the code that plays the games, the rule and the games.
 """
 
 from __future__ import annotations
@@ -20,6 +27,8 @@ import hashlib
 import json
 import time
 from dataclasses import dataclass
+
+import numpy as np
 
 from .artifacts import ArtifactError, read_json, write_json
 from .codekeys import library
@@ -30,7 +39,7 @@ from .reads import record_read
 from .trained import MODELS, load_model, model_stem, resolve, train_models
 from .workers import run as run_in_workers
 
-__all__ = ["Choice", "check_candidate", "choice_path", "prepare", "choose"]
+__all__ = ["Choice", "Rule", "rule", "check_candidate", "choice_path", "prepare", "choose"]
 
 _GAMES = "dkrc_lib.evaluate.rollouts"
 
@@ -54,18 +63,46 @@ class Choice:
     run to run)."""
 
 
-def check_candidate(profile: str | Profile, candidate) -> int:
-    """``candidate`` as an index of one of the profile's candidate models (0 to ``candidates - 1``).
+@dataclass(frozen=True)
+class Rule:
+    """How a model's candidates are chosen among (:func:`rule`)."""
+
+    candidates: int
+    """At most this many candidates per training seed."""
+    games: int
+    """Development games each candidate plays."""
+    steps: int | None = None
+    """Steps a game may last (None: the environment's limit); a game cut there is lost."""
+    budget: int | None = None
+    """Transitions a seed may use, its training data and every choice game (None: no bound)."""
+    first_winner: bool = False
+    """Stop at the first candidate that wins every game (else every candidate plays)."""
+
+
+def rule(profile: str | Profile, model: str) -> Rule:
+    """The choice's rule for a model (:data:`~dkrc_lib.trained.MODELS`) at a profile's scale."""
+    prof = get_profile(profile)
+    if model not in MODELS:
+        raise ValueError(f"unknown model {model!r}; choose from {', '.join(MODELS)}")
+    if MODELS[model].system == "lander":
+        return Rule(prof.lander_candidates, prof.lander_choice_games, prof.lander_choice_steps, prof.lander_budget,
+                    first_winner=True)
+    return Rule(prof.candidates, prof.choice_games)
+
+
+def check_candidate(profile: str | Profile, candidate, model: str = "bilinear") -> int:
+    """``candidate`` as an index of one of a model's candidates at the profile's scale (0 to
+    ``rule(profile, model).candidates - 1``).
 
     Raises
     ------
     ValueError
         If it is no integer, or no candidate of the profile.
     """
-    prof = get_profile(profile)
+    n = rule(profile, model).candidates
     candidate = check_int("candidate", candidate, minimum=0)
-    if candidate >= prof.candidates:
-        raise ValueError(f"candidate must be below the profile's {prof.candidates} candidates, got {candidate}")
+    if candidate >= n:
+        raise ValueError(f"candidate must be below the profile's {n} candidates, got {candidate}")
     return candidate
 
 
@@ -76,28 +113,39 @@ def _settings(settings: dict | None, candidate: int) -> dict:
 def choice_path(model: str, make: str, profile: str | Profile, seed: int, settings: dict | None = None):
     """Where the choice for a model, maker, profile, seed and model settings is kept."""
     prof, seed = get_profile(profile), check_seed(seed)
+    r = rule(prof, model)
     what = {
-        "candidates": [model_stem(model, prof, seed, _settings(settings, c)).name for c in range(prof.candidates)],
+        "candidates": [model_stem(model, prof, seed, _settings(settings, c)).name for c in range(r.candidates)],
         "make": make, "code": library().key([make.partition(":")[0], _GAMES]),
-        "games": prof.choice_games, "dev_seed": DEV_SEED, "format": 2,
+        "games": r.games, "dev_seed": DEV_SEED, "format": 2,
     }
+    if r != Rule(r.candidates, r.games):  # a rule of more than counts (the pendulum's keys stay)
+        what.update(steps=r.steps, budget=r.budget, first_winner=r.first_winner)
     key = hashlib.sha256(json.dumps(what, sort_keys=True).encode()).hexdigest()[:12]
     return artifacts_dir(prof.name) / f"choice-{model}-seed{seed}-{key}.json"
 
 
 def _play(job) -> dict:
-    from .evaluate.rollouts import evaluate
+    """One candidate's development games (each at most the rule's steps)."""
+    from .envs import make_lander, make_pendulum
+    from .evaluate.rollouts import random_starts, rollout
 
     model, make, profile, seed, settings = job
-    prof = get_profile(profile)
+    prof, system = get_profile(profile), MODELS[model].system
+    r = rule(prof, model)
     started = time.perf_counter()
     trained_model = load_model(model, prof, seed, settings)
-    res = evaluate(resolve(make)(trained_model), prof.choice_games, DEV_SEED, system=MODELS[model].system)
-    return {"success_rate": res["success_rate"], "mean_return": float(res["mean"]), "steps": int(res["steps"].sum()),
+    controller = resolve(make)(trained_model)
+    env = (make_lander if system == "lander" else make_pendulum)()
+    games = [rollout(controller, seed=s, env=env, steps=r.steps, system=system) for s in random_starts(r.games, DEV_SEED)]
+    env.close()
+    returns = np.array([g.ret for g in games])
+    return {"success_rate": float(np.mean([g.success for g in games])), "mean_return": float(returns.mean()),
+            "steps": int(sum(g.steps for g in games)), "data": int(trained_model.n_samples),
             "seconds": trained_model.train_seconds + time.perf_counter() - started}
 
 
-def _load(path, prof: Profile) -> Choice:
+def _load(path, n: int) -> Choice:
     stored = read_json(path)
     try:
         choice = Choice(int(stored["candidate"]), tuple(map(float, stored["success_rates"])),
@@ -105,14 +153,28 @@ def _load(path, prof: Profile) -> Choice:
                         float(stored["seconds"]))
     except (KeyError, TypeError, ValueError) as err:
         raise ArtifactError(f"corrupt choice in {path}: {err!r} (delete it to choose again)") from None
-    if not 0 <= choice.candidate < prof.candidates or len(choice.success_rates) != prof.candidates:
-        raise ArtifactError(f"{path} names no candidate of the profile's {prof.candidates} (delete it to choose again)")
+    played = len(choice.success_rates)
+    if not 0 < played <= n or len(choice.mean_returns) != played or not 0 <= choice.candidate < played:
+        raise ArtifactError(f"{path} names no candidate played of the profile's {n} (delete it to choose again)")
     record_read(path)
     return choice
 
 
+def _goes_on(r: Rule, played: list[dict]) -> bool:
+    """Whether a seed whose candidates played ``played`` plays its next one."""
+    if len(played) >= r.candidates:
+        return False
+    if not r.first_winner:
+        return True
+    if played[-1]["success_rate"] == 1.0:
+        return False
+    longest = r.games * (r.steps or 1_000)
+    return r.budget is None or played[-1]["data"] + sum(p["steps"] for p in played) + longest <= r.budget
+
+
 def _decide(played: list[dict], games: int) -> Choice:
-    """The candidate with the highest success rate on the development games (ties: mean return)."""
+    """The candidate with the highest success rate on the development games (ties: mean return; the
+    first of equals)."""
     rates = tuple(p["success_rate"] for p in played)
     means = tuple(p["mean_return"] for p in played)
     best = max(range(len(played)), key=lambda c: (rates[c], means[c]))
@@ -134,16 +196,22 @@ def prepare(model: str, make: str, profile: str | Profile, seeds, settings: dict
     """
     prof = get_profile(profile)
     seeds = [check_seed(s) for s in seeds]
-    n = prof.candidates
+    r = rule(prof, model)
     paths = {s: choice_path(model, make, prof, s, settings) for s in seeds}
     todo = [s for s in seeds if not paths[s].exists()]
-    train_models([(model, s, _settings(settings, c)) for s in todo for c in range(n)], prof, workers)
-    played = run_in_workers(_play, [(model, make, prof.name, s, _settings(settings, c))
-                                    for s in todo for c in range(n)], workers)
-    for i, s in enumerate(todo):
-        choice = _decide(played[i * n:(i + 1) * n], prof.choice_games)
+    played: dict[int, list[dict]] = {s: [] for s in todo}
+    going = list(todo)
+    while going:  # one candidate of every seed still choosing per round
+        jobs = [(model, s, _settings(settings, len(played[s]))) for s in going]
+        train_models(jobs, prof, workers)
+        for (_, s, _), result in zip(jobs, run_in_workers(_play, [(model, make, prof.name, s, c)
+                                                                  for _, s, c in jobs], workers)):
+            played[s].append(result)
+        going = [s for s in going if _goes_on(r, played[s])]
+    for s in todo:
+        choice = _decide(played[s], r.games)
         write_json(paths[s], {"model": model, "make": make, "seed": s, **choice.__dict__})
-    return {s: _load(paths[s], prof) for s in seeds}
+    return {s: _load(paths[s], r.candidates) for s in seeds}
 
 
 def choose(model: str, make: str, profile: str | Profile, seed: int, settings: dict | None = None) -> Choice:

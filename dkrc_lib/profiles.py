@@ -65,8 +65,9 @@ class Profile(Config):
     episode_steps: int = 200
     """Steps of one game (Gymnasium's time limit)."""
     # -- the Lunar Lander (chapter 8) --
-    lander_games: int = 200
-    """Exploratory games whose transitions train lander-dkrc-mpc's model (about 90 transitions each)."""
+    lander_games: int = 150
+    """Exploratory games whose transitions train lander-dkrc-mpc's model (about 90 transitions each;
+    150 leave room in :attr:`lander_budget` for the games that choose its model)."""
     lander_faithful_games: int = 20
     """Exploratory games of the faithful lander DKRC (the DKRC paper: 5 games, 1,876 samples)."""
     lander_bilinear_steps: int = 250
@@ -85,7 +86,9 @@ class Profile(Config):
     lander_rl_seeds: int = 5
     """Training seeds of lander-ddpg and lander-sb3 (each costs minutes per seed)."""
     lander_ablation_games: int = 10
-    """Games of each row of the lander's ablation."""
+    """Development games of each row and training seed of the lander's ablation."""
+    lander_ablation_seeds: int = 5
+    """Training seeds of the lander's ablation (the first of lander-dkrc-mpc's)."""
     # -- choosing among candidate models (dkrc_lib.choice) --
     candidates: int = 2
     """Candidate models per training seed of a controller that chooses its model (dkrc-mpc): the
@@ -95,6 +98,18 @@ class Profile(Config):
     choice_games: int = 10
     """Development games each candidate plays to be chosen (their transitions count as samples the
     controller used)."""
+
+    lander_candidates: int = 8
+    """At most this many candidate models per training seed of lander-dkrc-mpc (:mod:`dkrc_lib.choice`):
+    they are played in turn until one lands every choice game or the budget is spent."""
+    lander_choice_games: int = 3
+    """Development games each lander candidate plays to be chosen."""
+    lander_choice_steps: int = 500
+    """Steps a lander choice game may last (one not landed by then counts as lost; the longest
+    landing of the development games took about 470)."""
+    lander_budget: int = 20_000
+    """Environment transitions a training seed of lander-dkrc-mpc may use: its exploratory games and
+    every choice game; a further candidate is played only if its games, at their longest, fit."""
 
     def verdict_seed_list(self) -> list[int]:
         """The ``verdict_seeds`` training seeds from ``first_seed`` on: those of the controllers of
@@ -123,10 +138,12 @@ class Profile(Config):
             raise ValueError(f"sweep_engine must be 'serial' or 'ray', got {self.sweep_engine!r}")
         for name in ("lander_games", "lander_faithful_games", "lander_bilinear_steps", "lander_dkrc_epochs",
                      "lander_ddpg_steps", "lander_sb3_steps", "lander_eval_games", "lander_train_seeds",
-                     "lander_rl_seeds", "lander_ablation_games"):
+                     "lander_rl_seeds", "lander_ablation_games", "lander_ablation_seeds"):
             check_int(name, getattr(self, name))
         check_int("candidates", self.candidates)
         check_int("choice_games", self.choice_games)
+        for name in ("lander_candidates", "lander_choice_games", "lander_choice_steps", "lander_budget"):
+            check_int(name, getattr(self, name))
         if self.lander_sb3_steps % 16_384:
             raise ValueError(f"lander_sb3_steps must be whole PPO rollouts of 16 x 1024 steps, got {self.lander_sb3_steps}")
         for name in ("dp_actions", "dp_policy_actions"):
@@ -186,7 +203,11 @@ PROFILES: dict[str, Profile] = {
         lander_train_seeds=1,
         lander_rl_seeds=1,
         lander_ablation_games=2,
+        lander_ablation_seeds=1,
         choice_games=2,
+        lander_candidates=2,
+        lander_choice_games=1,
+        lander_choice_steps=60,
     ),
     "paper": Profile(
         name="paper",

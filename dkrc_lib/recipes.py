@@ -83,12 +83,14 @@ def lander_dkrc_config(profile: str | Profile, seed: int = 0) -> DKRCConfig:
     return DKRCConfig(n_transitions=data.n, epochs=prof.lander_dkrc_epochs)
 
 
-def lander_bilinear_config(variant: str, profile: str | Profile, seed: int = 0) -> BilinearConfig:
-    """lander-dkrc-mpc's bilinear lifted model (or its linear ablation) at a profile's scale."""
+def lander_bilinear_config(variant: str, profile: str | Profile, seed: int = 0, candidate: int = 0) -> BilinearConfig:
+    """lander-dkrc-mpc's bilinear lifted model (or its linear ablation) at a profile's scale: one
+    of a training seed's candidates (:mod:`dkrc_lib.choice`)."""
     prof = get_profile(profile)
     extra = dict(BILINEAR_VARIANTS[check_choice("bilinear variant", variant, BILINEAR_VARIANTS)])
     data = lander_transitions(prof.lander_games, seed, "flight")
-    return BilinearConfig(n_transitions=data.n, steps=prof.lander_bilinear_steps, **LANDER_BILINEAR, **extra)
+    return BilinearConfig(n_transitions=data.n, steps=prof.lander_bilinear_steps, candidate=candidate,
+                          **LANDER_BILINEAR, **extra)
 
 
 def lander_ddpg_config(profile: str | Profile) -> LanderDDPGConfig:

@@ -119,8 +119,9 @@ CONTROLLERS: dict[str, Spec] = {
         "Lunar Lander: the paper's DKRC (raw observations and actions), MPC on its lifted linear model", "lander",
         f"{_LANDER}:lander_faithful_mpc", "lander-dkrc-faithful", seeds="lander"),
     "lander-dkrc-mpc": Spec(
-        "Lunar Lander: bilinear lifted model of the flight, LTV MPC in engine powers, engines off on touchdown",
-        "lander", f"{_LANDER}:lander_dkrc_mpc", "lander-bilinear", seeds="lander"),
+        "Lunar Lander: bilinear lifted model of the flight, LTV MPC in engine powers, engines off on touchdown; "
+        "its model chosen among candidates on development games", "lander", f"{_LANDER}:lander_dkrc_mpc",
+        "lander-bilinear", ("candidate",), seeds="lander", chosen_by=f"{_LANDER}:lander_dkrc_mpc"),
     "lander-dkrc-linear-mpc": Spec("Lunar Lander: lander-dkrc-mpc with a linear lifted model (its ablation)",
                                    "lander", f"{_LANDER}:lander_dkrc_mpc", "lander-linear", seeds="lander"),
     "lander-heuristic": Spec("Lunar Lander: Gymnasium's own heuristic (no learning)", "lander",
@@ -180,7 +181,7 @@ def check_settings(name: str, settings: dict | None, profile: str | Profile = "p
         if key in CHOICES:
             settings[key] = check_choice(key, value, CHOICES[key])
         elif key == "candidate":
-            settings[key] = check_candidate(prof, value)
+            settings[key] = check_candidate(prof, value, spec.model)
         else:
             settings[key] = check_int(key, value)
     model_settings, _ = _split(spec, settings)

@@ -70,7 +70,7 @@ def test_bad_candidates_and_kept_choices_are_refused(tiny_profile):
     made = choice.choose("bilinear", MAKE, "tiny", 0)
     path = choice.choice_path("bilinear", MAKE, "tiny", 0)
     path.write_text(json.dumps({**made.__dict__, "candidate": 7}))
-    with pytest.raises(ArtifactError, match="names no candidate of the profile's 2"):
+    with pytest.raises(ArtifactError, match="names no candidate played of the profile's 2"):
         registry.load("dkrc-mpc", "tiny", 0)
     path.write_text("{not json")
     with pytest.raises(ArtifactError, match="corrupt JSON"):
@@ -96,3 +96,47 @@ def test_it_keeps_the_candidate_that_controls_when_the_others_do_not(tiny_profil
     monkeypatch.setattr(policies, "dkrc_mpc", known)
     made = choice.choose("bilinear", MAKE, "tiny", 3)
     assert made.candidate == 1 and made.success_rates == (0.0, 1.0)
+
+
+def _played(rate, steps=300, data=10_000):
+    return {"success_rate": rate, "mean_return": 100.0 * rate, "steps": steps, "data": data, "seconds": 1.0}
+
+
+def test_the_landers_rule_stops_at_the_first_winner_and_within_the_budget():
+    r = choice.Rule(candidates=4, games=3, steps=500, budget=20_000, first_winner=True)
+    assert not choice._goes_on(r, [_played(1.0)])  # it landed every game: kept
+    assert choice._goes_on(r, [_played(2 / 3)])  # 10,300 used, 1,500 more fit
+    assert not choice._goes_on(r, [_played(0.0, steps=8_600)])  # 18,600 + 1,500 > 20,000
+    assert choice._goes_on(r, [_played(0.0, steps=8_500)])  # exactly 20,000 at the longest
+    assert not choice._goes_on(r, [_played(0.0, steps=10)] * 4)  # no candidate left
+    every = choice.Rule(candidates=2, games=3)  # the pendulum's: every candidate plays
+    assert choice._goes_on(every, [_played(1.0)]) and not choice._goes_on(every, [_played(0.0)] * 2)
+    assert choice.rule("quick", "lander-bilinear").first_winner and not choice.rule("quick", "bilinear").first_winner
+    with pytest.raises(ValueError, match="unknown model 'nope'"):
+        choice.rule("quick", "nope")
+
+
+def test_the_lander_keeps_the_first_candidate_that_lands_within_the_budget(tiny_profile, monkeypatch):
+    """Three lander candidates of known quality: candidate 0 falls with the engines off, 1 and 2 fly
+    Gymnasium's heuristic (which lands these games); the choice keeps 1 and never plays 2."""
+    from dkrc_lib import profiles
+    from dkrc_lib.control import lander
+    from dkrc_lib.control.policy import Policy
+
+    class EnginesOff(Policy):
+        def act(self, obs):
+            return np.array([-1.0, 0.0], dtype=np.float32)
+
+    monkeypatch.setitem(profiles.PROFILES, "tiny", tiny_profile.replace(
+        lander_candidates=3, lander_choice_games=2, lander_choice_steps=1_000, lander_games=10,
+        lander_bilinear_steps=5))
+    monkeypatch.setattr(lander, "lander_dkrc_mpc",
+                        lambda model: lander.HeuristicLander() if model.cfg.candidate else EnginesOff())
+    made = choice.choose("lander-bilinear", "dkrc_lib.control.lander:lander_dkrc_mpc", "tiny", 0)
+    assert made.candidate == 1 and made.success_rates == (0.0, 1.0)
+    assert made.mean_returns[1] > 200 > made.mean_returns[0]
+    c = registry.load("lander-dkrc-mpc", "tiny", 0)
+    assert c.choice == made and c.train_samples == made.transitions  # the stand-in learned nothing
+    monkeypatch.setitem(profiles.PROFILES, "tiny", profiles.PROFILES["tiny"].replace(lander_budget=1_500))
+    poor = choice.choose("lander-bilinear", "dkrc_lib.control.lander:lander_dkrc_mpc", "tiny", 0)
+    assert poor.success_rates == (0.0,)  # no second candidate fits in the budget

@@ -244,3 +244,22 @@ def test_the_reward_is_the_potentials_change_minus_the_fuel_on_recorded_steps():
     assert lander_potential(np.array([0, 0, 0, 0, 0, 0, 1, 1.0])) == 20.0
     with pytest.raises(ValueError, match="expected lander observations of length 8"):
         lander_potential(np.zeros(6))
+
+
+def test_the_reward_terminal_cost_bounds_minus_the_potential_and_touches_it():
+    from dkrc_lib.models import costs
+
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        x0 = np.append(rng.normal(scale=0.5, size=6), 1.0)
+        W, q = costs.flight_terminal_cost(x0)
+        phi = lambda x: -costs.lander_potential(np.concatenate([x[:6], [0.0, 0.0]]))
+        r = [max(np.linalg.norm(x0[b]), costs.POTENTIAL_FLOOR) for b in ([0, 1], [2, 3], [4])]
+        for x in [x0, *(np.append(rng.normal(scale=0.5, size=6), 1.0) for _ in range(5))]:
+            bound = x @ W @ x + q @ x + 50.0 * sum(r)
+            assert bound >= phi(x) - 1e-9  # a majoriser of -phi ...
+        if min(np.linalg.norm(x0[b]) for b in ([0, 1], [2, 3], [4])) >= costs.POTENTIAL_FLOOR:
+            np.testing.assert_allclose(x0 @ W @ x0 + 50.0 * sum(r), phi(x0), rtol=1e-9)  # ... equal at x0
+    assert costs.FUEL_SLOPE[0] * 2 == envs.MAIN_FUEL  # 0.3 p_main = 0.15 (u0 + 1)
+    with pytest.raises(ValueError, match="flight coordinates of length 7"):
+        costs.flight_terminal_cost(np.zeros(8))

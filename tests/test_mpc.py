@@ -68,7 +68,7 @@ def test_time_varying_stage_cost_replaces_the_fixed_one():
     Ws, qs = np.zeros((3, 1, 1)), -np.ones((3, 1))
     u = c.solve_ltv(np.zeros(1), np.ones((3, 1, 1)), np.ones((3, 1, 1)), np.zeros((3, 1)), stage=(Ws, qs))
     assert u == pytest.approx(1.0, abs=1e-4)
-    with pytest.raises(ValueError, match="a time-varying stage cost needs a time-varying model"):
+    with pytest.raises(ValueError, match="a time-varying cost needs a time-varying model"):
         c.solve_ltv(np.zeros(1), None, None, None, stage=(Ws, qs))
     with pytest.raises(ValueError, match=r"stage must be \(Ws, qs\)"):
         c.solve_ltv(np.zeros(1), np.ones((3, 1, 1)), np.ones((3, 1, 1)), np.zeros((3, 1)), stage=(Ws[:2], qs))
@@ -217,3 +217,25 @@ def test_osqp_path_prints_nothing(capsys):
     with mpc._quiet_osqp():
         c._osqp.solve(raise_error=False)
     assert capsys.readouterr().out == ""
+
+
+def test_a_terminal_cost_on_the_outputs_and_a_linear_input_cost_enter_the_plan():
+    A, B = np.array([[1.0, 0.1], [0.0, 1.0]]), np.array([[0.0], [0.1]])
+    H = 10
+    As, Bs, cs = np.repeat(A[None], H, 0), np.repeat(B[None], H, 0), np.zeros((H, 2))
+    m = mpc.MPC(A, B, np.eye(2), np.eye(2), 0.1, H, umax=5.0, terminal="double")
+    z0 = np.array([1.0, 0.0])
+    same = m.solve_ltv(z0, As, Bs, cs)
+    plan = m.plan_u.copy()
+    m.reset()
+    assert np.allclose(m.solve_ltv(z0, As, Bs, cs, terminal=(m.P, np.zeros(2))), same)  # P = 2 Q
+    assert np.allclose(m.plan_u, plan)
+    m.reset()
+    pushed = m.solve_ltv(z0, As, Bs, cs, linear=np.full((H, 1), 50.0))
+    assert pushed < same  # a cost on u pushes it down
+    with pytest.raises(ValueError, match="terminal must be"):
+        m.solve_ltv(z0, As, Bs, cs, terminal=(np.eye(3), np.zeros(3)))
+    with pytest.raises(ValueError, match="linear must have shape"):
+        m.solve_ltv(z0, As, Bs, cs, linear=np.zeros(H))
+    with pytest.raises(ValueError, match="a time-varying cost needs a time-varying model"):
+        m.solve_ltv(z0, None, None, None, linear=np.zeros((H, 1)))

@@ -58,15 +58,16 @@ def lander_faithful_mpc(model, horizon: int | None = None) -> LiftedMPC:
     return LiftedMPC(model, horizon, task=LANDER)
 
 
-def lander_dkrc_mpc(model, horizon: int | None = None, override: bool = True) -> BilinearMPC:
+def lander_dkrc_mpc(model, horizon: int | None = None, override: bool = True, cost: str = "obs") -> BilinearMPC:
     """``lander-dkrc-mpc`` (and ``lander-dkrc-linear-mpc``): MPC on a bilinear lifted model of the flight
     (:class:`~dkrc_lib.learn.bilinear.BilinearModel` on :func:`~dkrc_lib.envs.flight_obs`, inputs
     :func:`~dkrc_lib.envs.model_inputs`), one QP per step along the previous plan, engines off on
-    touchdown (the task ``LANDER_FLIGHT``; ``override=False`` is the rule's ablation).
+    touchdown (the task ``LANDER_FLIGHT``; ``override=False`` is the rule's ablation; ``cost="reward"``
+    plans with the reward's own cost instead of the quadratic one, another ablation).
 
     The terminal weight is twice the stage weight: the constant coordinate of the lift makes the
     Riccati equation singular."""
-    return BilinearMPC(model, horizon, task=LANDER_FLIGHT, planner="rti", override=override)
+    return BilinearMPC(model, horizon, cost, task=LANDER_FLIGHT, planner="rti", override=override)
 
 
 def heuristic_lander(profile=None, seed: int = 0) -> "HeuristicLander":

@@ -179,7 +179,7 @@ class MPC:
         self.solver_seconds: list[float] = []
         self.total_seconds: list[float] = []
 
-    def _condense(self, s0, As, Bs, cs, Ws=None, qs=None):
+    def _condense(self, s0, As, Bs, cs, Ws=None, qs=None, terminal=None, linear=None):
         """The QP's ``G`` (Hm, Hm) and linear term ``f`` for the free response starting at ``s0``,
         and ``X`` (H+1, n, Hm + r): ``z_k = X[k, :, Hm:] @ s0' + X[k, :, :Hm] @ U``.
 
@@ -206,10 +206,19 @@ class MPC:
         f = 2 * (Yu.T @ WY[..., Hm:].reshape(-1, r))
         if qs is not None:
             f += (Yu.T @ qs[1:H].reshape(-1))[:, None]
-        TH, sH = X[H, :, :Hm], X[H, :, Hm:]
-        PT = self.P @ TH
-        G += TH.T @ PT
-        f += 2 * (PT.T @ sH)
+        if terminal is None:  # z_H^T P z_H
+            TH, sH = X[H, :, :Hm], X[H, :, Hm:]
+            PT = self.P @ TH
+            G += TH.T @ PT
+            f += 2 * (PT.T @ sH)
+        else:  # y_H^T W y_H + q^T y_H on the outputs y_H = Cz z_H
+            W, q = terminal
+            Y_H = self.Cz @ X[H]
+            WT = W @ Y_H[:, :Hm]
+            G += Y_H[:, :Hm].T @ WT
+            f += 2 * (WT.T @ Y_H[:, Hm:]) + (Y_H[:, :Hm].T @ q)[:, None]
+        if linear is not None:
+            f += linear.reshape(-1)[:, None]
         return 0.5 * (G + G.T), (f[:, 0] if vector else f), X
 
     def solve(self, z0) -> np.ndarray:
@@ -221,13 +230,15 @@ class MPC:
         """
         return self.solve_ltv(z0, None, None, None)
 
-    def solve_ltv(self, z0, As, Bs, cs, stage=None) -> np.ndarray:
+    def solve_ltv(self, z0, As, Bs, cs, stage=None, terminal=None, linear=None) -> np.ndarray:
         """Plan from ``z0`` with a time-varying affine model ``z_{k+1} = A_k z_k + B_k u_k + c_k``.
 
         ``As`` (H, n, n), ``Bs`` (H, n, m), ``cs`` (H, n); all None means the LTI model.
         ``stage``, if given, is ``(Ws, qs)`` with ``Ws`` (H, p, p) and ``qs`` (H, p): a
         time-varying stage cost ``y_k^T W_k y_k + q_k^T y_k`` on the outputs ``y = Cz z``,
-        replacing ``y^T Q y``.
+        replacing ``y^T Q y``; ``terminal``, if given, is ``(W (p, p), q (p,))``: the terminal cost
+        ``y_H^T W y_H + q^T y_H`` instead of ``z_H^T P z_H``; ``linear`` (H, m), if given, adds
+        ``sum_k linear_k^T u_k`` to the input cost (a fuel cost).
         """
         start = time.perf_counter()
         z0 = np.asarray(z0, dtype=float).reshape(-1)
@@ -235,8 +246,8 @@ class MPC:
             raise ValueError(f"z0 must be a finite vector of length {self.n}")
         H, n, m = self.horizon, self.n, self.m
         if As is None:
-            if stage is not None:
-                raise ValueError("a time-varying stage cost needs a time-varying model")
+            if stage is not None or terminal is not None or linear is not None:
+                raise ValueError("a time-varying cost needs a time-varying model")
             G, f, X = self._G_lti, self._F_lti @ z0, self._X_lti
             free = X[:, :, H * m:] @ z0
         else:
@@ -249,7 +260,15 @@ class MPC:
                 p = self.Cz.shape[0]
                 if Ws.shape != (H, p, p) or qs.shape != (H, p):
                     raise ValueError(f"stage must be (Ws, qs) of shapes (H, p, p), (H, p) = {(H, p, p)}, {(H, p)}")
-            G, f, X = self._condense(z0, As, Bs, cs, Ws, qs)
+            if terminal is not None:
+                terminal = tuple(np.asarray(a, float) for a in terminal)
+                if terminal[0].shape != (p := self.Cz.shape[0], p) or terminal[1].shape != (p,):
+                    raise ValueError(f"terminal must be (W, q) of shapes (p, p), (p,) = {(p, p)}, {(p,)}")
+            if linear is not None:
+                linear = np.asarray(linear, float)
+                if linear.shape != (H, m):
+                    raise ValueError(f"linear must have shape (H, m) = {(H, m)}, got {linear.shape}")
+            G, f, X = self._condense(z0, As, Bs, cs, Ws, qs, terminal, linear)
             free = X[:, :, H * m]
         U, solver_seconds = self._solve_qp(G, f, As is None)
         self.solves += 1

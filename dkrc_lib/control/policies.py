@@ -157,6 +157,8 @@ class BilinearMPC(Policy):
                  directions: bool = False, task: Task = PENDULUM, override: bool = True, estimator=None):
         self.cost = task.check_cost(cost)
         self.planner = check_choice("planner", planner, PLANNERS)
+        if self.planner == "ilqr" and task.terminal_cost(task.goal, self.cost) is not None:
+            raise ValueError(f"the cost {self.cost!r} needs the planner 'rti' (iLQR takes a quadratic terminal weight)")
         task.check_model(model, "BilinearMPC")
         self.model, self.task = model, task
         self.horizon = check_int("horizon", task.horizon if horizon is None else horizon)
@@ -239,8 +241,11 @@ class BilinearMPC(Policy):
             stage = None
             if self.cost != "obs":
                 stage = self._stage(z_bar)
+            terminal = self.task.terminal_cost(self.model.state_of(z_bar[-1]), self.cost)
+            slope = self.task.input_slope(self.cost)
             self.iterations_used.append(1)
-            return self.mpc.solve_ltv(z0, As, Bs, cs, stage)
+            return self.mpc.solve_ltv(z0, As, Bs, cs, stage, terminal,
+                                      None if slope is None else np.tile(slope, (self.horizon, 1)))
         first, started = self.mpc.plan_u is None, time.perf_counter()
         plan = partial(ilqr, self.model, z0, cost=self.trajectory_cost, stage=self._stage, P=self.mpc.P,
                        R=self.mpc.R, umax=self.mpc.umax, C=self.model.C_z, tol=self.tol)

@@ -15,7 +15,8 @@ task                 what the model sees and plans
 ``LANDER_FLIGHT``    the working coding: the six flight coordinates and a constant
                      (:func:`~dkrc_lib.envs.flight_obs`), the engine powers
                      (:func:`~dkrc_lib.envs.model_inputs`), realised by
-                     :func:`~dkrc_lib.envs.actions_from_inputs`; the engines cut on touchdown
+                     :func:`~dkrc_lib.envs.actions_from_inputs`; the engines cut on touchdown;
+                     the quadratic cost ``"obs"``, or the reward's ``"reward"`` (its ablation)
 ===================  ==========================================================================
 """
 
@@ -29,7 +30,7 @@ import numpy as np
 from ..config import check_choice
 from ..envs import (COST_THETA, COST_THETADOT, COST_TORQUE, FLIGHT_GOAL, GOAL_OBS, LANDER_GOAL, actions_from_inputs,
                     check_lander_obs, flight_obs, make_lander, make_pendulum, obs_to_state, unit_circle)
-from ..models.costs import OBS_Q, angle_stage_cost
+from ..models.costs import FUEL_SLOPE, OBS_Q, angle_stage_cost, flight_terminal_cost
 from .policy import READINGS, check_obs, on_circle
 
 __all__ = ["Task", "PENDULUM", "LANDER", "LANDER_FLIGHT", "LANDER_HORIZON", "LANDER_Q", "LANDER_R",
@@ -121,13 +122,29 @@ class Task:
         ``e^T W_k e + q_k^T e`` in ``e = x - goal`` (exact for the quadratic cost)."""
         if cost == "angle":
             return angle_stage_cost(x)
+        if cost == "reward":  # the reward's stage terms telescope into its terminal cost
+            return np.zeros((len(x), self.model_size, self.model_size)), np.zeros((len(x), self.model_size))
         return np.repeat(self.Q[None], len(x), 0), np.zeros((len(x), self.model_size))
+
+    def terminal_cost(self, x, cost: str) -> tuple[np.ndarray, np.ndarray] | None:
+        """The terminal cost around the plan's last point ``x`` (model_size,) as ``(W, q)`` on
+        ``x - goal``, or None for the planner's own terminal weight. The lander's ``"reward"``: over
+        a plan of H steps the reward's shaping sums to the potential at its end minus that at its
+        start, so its cost is ``-phi(x_H)`` (:func:`~dkrc_lib.models.costs.flight_terminal_cost`)
+        plus the fuel of :meth:`input_slope`."""
+        return flight_terminal_cost(x) if cost == "reward" else None
+
+    def input_slope(self, cost: str) -> np.ndarray | None:
+        """A cost linear in the planned inputs, (input_size,) per step (the reward's fuel), or None."""
+        return FUEL_SLOPE.copy() if cost == "reward" else None
 
     def stage_cost(self, x, cost: str) -> float:
         """The exact stage cost summed over the points ``x`` (h, model_size)."""
         if cost == "angle":
             th, thd = obs_to_state(x)
             return float(np.sum(COST_THETA * th**2 + COST_THETADOT * thd**2))
+        if cost == "reward":
+            return 0.0
         e = x - self.goal
         return float(np.einsum("hi,ij,hj->", e, self.Q, e))
 
@@ -174,7 +191,7 @@ def _landers() -> tuple[Task, Task]:
                _action=lambda u: np.clip(u, -high, high).astype(np.float32))
     size = FLIGHT_GOAL.shape[0]
     flight = Task("lander-flight", obs, act, size, FLIGHT_GOAL.copy(), _padded(LANDER_Q, size), LANDER_R, high,
-                  LANDER_HORIZON, "double", 6, ("obs",), _coordinates=flight_obs, _check=check_lander_obs,
+                  LANDER_HORIZON, "double", 6, ("obs", "reward"), _coordinates=flight_obs, _check=check_lander_obs,
                   _action=actions_from_inputs, _override=_cut_on_touchdown)
     return raw, flight
 

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..envs import COST_THETA, COST_THETADOT, COST_TORQUE, GOAL_OBS, LANDER_OBS, fuel_cost, unit_circle
+from ..envs import COST_THETA, COST_THETADOT, COST_TORQUE, GOAL_OBS, LANDER_OBS, MAIN_FUEL, fuel_cost, unit_circle
 
-__all__ = ["STATE_Q", "OBS_Q", "TORQUE_R", "angle_stage_cost", "lander_potential", "lander_step_reward"]
+__all__ = ["STATE_Q", "OBS_Q", "TORQUE_R", "angle_stage_cost", "lander_potential", "lander_step_reward",
+           "POTENTIAL_FLOOR", "FUEL_SLOPE", "flight_terminal_cost"]
 
 STATE_Q = np.diag([COST_THETA, COST_THETADOT])
 """Weights on the state (theta, thetadot)."""
@@ -71,3 +72,28 @@ def lander_step_reward(obs, next_obs, action) -> np.ndarray:
     (:func:`~dkrc_lib.envs.fuel_cost`: zero with the engines off). A step that ends the game is
     rewarded -100 (a crash, or out of the screen) or +100 (at rest) instead."""
     return lander_potential(next_obs) - lander_potential(obs) - fuel_cost(action)
+
+
+POTENTIAL_FLOOR = 0.05
+"""The smallest norm the quadratic bound of :func:`flight_terminal_cost` is taken at (its weight
+``50 / norm`` would grow without bound at the goal)."""
+FUEL_SLOPE = np.array([MAIN_FUEL / 2, 0.0])
+"""The fuel per step as a linear cost on the model inputs ``[2 p_main - 1, p_side]``
+(:func:`~dkrc_lib.envs.model_inputs`): ``0.3 p_main = 0.15 (u_0 + 1)``; the side engines' 0.03
+``|p_side|`` is not linear and is left to the planner's small quadratic input weight."""
+
+
+def flight_terminal_cost(x) -> tuple[np.ndarray, np.ndarray]:
+    """The reward's terminal cost ``-phi`` (:func:`lander_potential`, in flight: no leg contact) as a
+    convex quadratic in the flight coordinates ``x`` (7,) around a point: each norm ``|e|`` is
+    bounded by ``|e|^2 / (2 r) + r / 2`` with ``r`` the norm at the point (at least
+    :data:`POTENTIAL_FLOOR`), equal there (a majorise-minimise model, as in iteratively reweighted
+    least squares). Returns ``(W (7, 7), q (7,))`` on ``e = x - goal`` (the goal is 0)."""
+    x = np.asarray(x, dtype=float).reshape(-1)
+    if x.shape != (7,):
+        raise ValueError(f"expected flight coordinates of length 7, got shape {x.shape}")
+    W = np.zeros((7, 7))
+    for block in ([0, 1], [2, 3], [4]):
+        r = max(float(np.linalg.norm(x[block])), POTENTIAL_FLOOR)
+        W[block, block] = 100.0 / (2.0 * r)
+    return W, np.zeros(7)
