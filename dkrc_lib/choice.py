@@ -2,13 +2,13 @@
 
 A lifted model whose validation loss looks as good as the others' can still fail in closed loop
 (chapter 4's table of every seed's candidates shows each one's validation loss beside its games). For a
-controller whose registry entry says so, each training seed trains ``profile.candidates``
-candidate models on the same data and validation split, each from another initialisation
-(:attr:`~dkrc_lib.learn.bilinear.BilinearConfig.candidate`); the controller plays
-``profile.choice_games`` development games (the starts of :data:`~dkrc_lib.profiles.DEV_SEED`,
-never the evaluation games) with each candidate and keeps the one with the highest success rate,
-ties broken by the higher mean return. Those games are environment transitions the controller
-used: :attr:`Choice.transitions` counts them.
+controller whose registry entry says so, each training seed trains candidate models on the same
+data and validation split, each from another initialisation
+(:attr:`~dkrc_lib.learn.bilinear.BilinearConfig.candidate`); the controller plays a few
+development games (the starts of :data:`~dkrc_lib.profiles.DEV_SEED`, never the evaluation
+games) with each candidate and keeps the one with the highest success rate, ties broken by the
+higher mean return. Those games are environment transitions the controller used:
+:attr:`Choice.transitions` counts them.
 
 How many candidates and games, and when to stop, is the model's system's :class:`Rule`
 (:func:`rule`): the pendulum's ``dkrc-mpc`` plays every candidate; the lander's ``lander-dkrc-mpc``
