@@ -78,6 +78,10 @@ class Rule:
     first_winner: bool = False
     """Stop at the first candidate that wins every game (else every candidate plays)."""
 
+    def __post_init__(self):
+        if self.budget is not None and self.steps is None:
+            raise ValueError("a budget of transitions needs games of bounded steps")
+
 
 def rule(profile: str | Profile, model: str) -> Rule:
     """The choice's rule for a model (:data:`~dkrc_lib.trained.MODELS`) at a profile's scale."""
@@ -90,7 +94,7 @@ def rule(profile: str | Profile, model: str) -> Rule:
     return Rule(prof.candidates, prof.choice_games)
 
 
-def check_candidate(profile: str | Profile, candidate, model: str = "bilinear") -> int:
+def check_candidate(profile: str | Profile, candidate, model: str) -> int:
     """``candidate`` as an index of one of a model's candidates at the profile's scale (0 to
     ``rule(profile, model).candidates - 1``).
 
@@ -168,8 +172,9 @@ def _goes_on(r: Rule, played: list[dict]) -> bool:
         return True
     if played[-1]["success_rate"] == 1.0:
         return False
-    longest = r.games * (r.steps or 1_000)
-    return r.budget is None or played[-1]["data"] + sum(p["steps"] for p in played) + longest <= r.budget
+    if r.budget is None:
+        return True
+    return played[-1]["data"] + sum(p["steps"] for p in played) + r.games * r.steps <= r.budget
 
 
 def _decide(played: list[dict], games: int) -> Choice:

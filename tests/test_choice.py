@@ -114,6 +114,8 @@ def test_the_landers_rule_stops_at_the_first_winner_and_within_the_budget():
     assert choice.rule("quick", "lander-bilinear").first_winner and not choice.rule("quick", "bilinear").first_winner
     with pytest.raises(ValueError, match="unknown model 'nope'"):
         choice.rule("quick", "nope")
+    with pytest.raises(ValueError, match="a budget of transitions needs games of bounded steps"):
+        choice.Rule(candidates=2, games=3, budget=1_000)
 
 
 def test_the_lander_keeps_the_first_candidate_that_lands_within_the_budget(tiny_profile, monkeypatch):
