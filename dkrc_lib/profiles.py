@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from .config import Config, check_choice, check_int
 
-__all__ = ["Profile", "PROFILES", "DEV_SEED", "SEED_GROUPS", "get_profile", "profile_names"]
+__all__ = ["Profile", "PROFILES", "DEV_SEED", "SEED_GROUPS", "WIDE_SEEDS", "get_profile", "profile_names"]
 
 
 @dataclass(frozen=True)
@@ -239,6 +239,21 @@ PROFILES["paper-alt-seeds"] = PROFILES["paper"].replace(
 )
 """Its chapters show seed 10 by default (``first_seed``); ``python -m dkrc_lib ledger-check paper
 paper-alt-seeds`` then compares the two builds' verdicts."""
+
+WIDE_SEEDS = 30
+"""Training seeds of every seed group a verdict rests on in the ``paper-wide`` profile."""
+PROFILES["paper-wide"] = PROFILES["paper"].replace(
+    name="paper-wide",
+    description=f"the paper profile with {WIDE_SEEDS} training seeds for every learned controller a verdict"
+                " rests on (a cluster's build)",
+    verdict_seeds=WIDE_SEEDS,
+    n_train_seeds=WIDE_SEEDS,
+    lander_train_seeds=WIDE_SEEDS,
+)
+"""The paper profile at 30 seeds in the groups ``verdict``, ``default`` and ``lander`` (the
+reference agents and the lander's RL agents, on which no verdict rests, keep theirs): the
+intervals of the verdicts narrow by about sqrt(3) to sqrt(6). The report says, per inconclusive
+verdict, whether that is enough (:func:`dkrc_lib.book.ledger.undecided_frame`)."""
 
 
 def profile_names() -> list[str]:

@@ -168,3 +168,24 @@ def test_the_alternative_seeds_profile_is_the_paper_profile_on_disjoint_seeds():
         assert ours and not set(ours) & set(theirs)
     assert registry.seeds_for("dkrc-mpc", alt) == list(range(10, 20))
     assert registry.seeds_for("lander-sb3", alt) == list(range(10, 15))
+
+
+def test_the_report_says_how_many_seeds_each_inconclusive_part_needs(data_dir):
+    from dkrc_lib.book import verdicts
+    from dkrc_lib.evaluate import uncertainty as U
+
+    near = U.Interval(0.85, 0.70, 0.95, 10, 50, "bootstrap")  # 10 * (0.15/0.05)^2 = 90 to decide 0.8
+    close = U.Interval(0.85, 0.75, 0.95, 10, 50, "bootstrap")  # 10 * (0.10/0.05)^2 = 40
+    led = ledger.Ledger("07_robustness", "quick")
+    led.record("robust-noise", "m", verdicts.judge(a=U.compare(near, 0.8), b=U.compare(near, 0.5)), method="paper")
+    led.record("robust-noise", "m", verdicts.judge(a=U.compare(close, 0.8)), method="working")
+    led.record("pcc-printed", "m", "inconclusive")  # a verdict with no interval to scale
+    led.record("el-eom", "m", verdicts.judge(a=U.compare(near, 0.5)))  # decided: not listed
+    led.save()
+    table = ledger.undecided_frame(ledger.report_frame("quick"), 50).set_index(["claim", "method"])
+    assert sorted(table.index) == [("pcc-printed", ""), ("robust-noise", "paper"), ("robust-noise", "working")]
+    paper_row, working_row = table.loc[("robust-noise", "paper")], table.loc[("robust-noise", "working")]
+    assert (paper_row["part"], paper_row["threshold"], paper_row["seeds"]) == ("a", 0.8, 10)
+    assert (paper_row["seeds needed"], paper_row["decided by 50 seeds"]) == (90, "no")
+    assert (working_row["seeds needed"], working_row["decided by 50 seeds"]) == (40, "yes")
+    assert table.loc[("pcc-printed", ""), "decided by 50 seeds"] == "?"

@@ -102,3 +102,40 @@ def test_verdict_refuses_an_unknown_or_no_outcome():
         U.verdict("holds", "maybe")
     with pytest.raises(ValueError, match="at least one outcome"):
         U.verdict()
+
+
+def test_an_inconclusive_outcome_keeps_its_interval_and_the_threshold_it_straddles():
+    iv = U.Interval(0.85, 0.70, 0.95, 10, 50, "bootstrap")
+    out = U.compare(iv, 0.8)
+    assert out == "inconclusive" and isinstance(out, str)
+    assert (out.interval, out.threshold) == (iv, 0.8)
+    assert U.compare(iv, 0.5).threshold is None  # decided: nothing straddled
+    # two-sided: the end nearer the estimate
+    assert U.within(U.Interval(1.0, 0.5, 2.5, 5, 1, "bootstrap"), 0.8, 2.0).threshold == 0.8
+    with pytest.raises(ValueError, match="outcome"):
+        U.Outcome("maybe")
+
+
+def test_the_seeds_to_decide_scale_the_width_on_the_thresholds_side():
+    iv = U.Interval(0.85, 0.70, 0.95, 10, 50, "bootstrap")
+    assert U.seeds_to_decide(iv, 0.8) == 90  # 10 * (0.15 / 0.05)^2
+    assert U.seeds_to_decide(iv, 0.9) == 40  # 10 * (0.10 / 0.05)^2, the upper side
+    assert U.seeds_to_decide(U.Interval(0.8, 0.7, 0.9, (5, 10), 50, "bootstrap of the difference"), 0.75) == 40
+    assert U.seeds_to_decide(iv, 0.85) is None  # the estimate on the threshold: no number
+    with pytest.raises(ValueError, match="decided"):
+        U.seeds_to_decide(iv, 0.5)
+
+
+def test_the_seeds_to_decide_do_decide_at_the_same_spread():
+    # ten seeds with a spread of success rates; the same seeds repeated keep the spread
+    rng = np.random.default_rng(3)
+    rates = [0.6, 0.75, 0.8, 0.85, 0.9, 0.9, 0.95, 0.95, 1.0, 1.0]
+    flags = [(rng.random(50) < r).astype(float) for r in rates]
+    iv = U.mean_interval(flags)
+    threshold = iv.estimate - 0.6 * (iv.estimate - iv.low)
+    needed = U.seeds_to_decide(iv, threshold)
+    assert 10 < needed < 100
+    more = U.mean_interval(flags * int(np.ceil(2 * needed / 10)))
+    fewer = U.mean_interval(flags * max(1, int(needed / 10 / 3)))
+    assert U.compare(more, threshold) == "holds"
+    assert U.compare(fewer, threshold) == "inconclusive"

@@ -20,7 +20,8 @@ from ..reads import record_read
 from ..paths import results_dir
 from ..profiles import get_profile
 
-__all__ = ["VERDICTS", "METHODS", "Ledger", "load_rows", "report_frame", "verdict_counts", "compare_builds"]
+__all__ = ["VERDICTS", "METHODS", "Ledger", "load_rows", "report_frame", "verdict_counts", "undecided_frame",
+           "compare_builds"]
 
 VERDICTS = ("reproduced", "partly", "inconclusive", "not reproduced", "not yet tested")
 """*inconclusive*: the interval of the statistic a verdict rests on straddles its threshold
@@ -57,7 +58,9 @@ class Ledger:
         it) or ``"working"`` (the book's working method); a claim about no method takes none.
         ``intervals`` are the lines (:meth:`~dkrc_lib.evaluate.uncertainty.Interval.describe`)
         of the intervals over training seeds and games that the verdict rests on; the report
-        shows them beside the verdict.
+        shows them beside the verdict. A :class:`~dkrc_lib.book.verdicts.Judgement`'s
+        ``undecided`` (each inconclusive part's interval, threshold and the seeds it would need to
+        decide) is kept with the row.
 
         Raises
         ------
@@ -75,6 +78,7 @@ class Ledger:
         if not methods and method is not None:
             raise ValueError(f"claim {claim_id!r} is about no method: record it without method=, got {method!r}")
         parts = dict(getattr(verdict, "parts", {}))
+        undecided = list(getattr(verdict, "undecided", []))
         verdict = getattr(verdict, "verdict", verdict)
         if verdict not in VERDICTS:
             raise ValueError(f"verdict must be one of {VERDICTS}, got {verdict!r}")
@@ -84,7 +88,7 @@ class Ledger:
         if isinstance(intervals, str) or not all(isinstance(i, str) for i in intervals):
             raise TypeError("intervals must be a sequence of strings (Interval.describe(...))")
         self.rows.append({"claim_id": claim_id, "method": method, "measured": str(measured), "verdict": verdict,
-                          "parts": parts, "note": note, "intervals": list(intervals)})
+                          "parts": parts, "note": note, "intervals": list(intervals), "undecided": undecided})
 
     def save(self) -> Path:
         """Write this chapter's rows (atomically); returns the file."""
@@ -135,7 +139,7 @@ def report_frame(profile: str, chapters: list[str] | None = None) -> pd.DataFram
         for method in (METHODS if methods else (None,)):
             rows = recorded.get((c["id"], method)) or [
                 {"measured": "", "verdict": "not yet tested", "note": "", "chapter": None, "intervals": [],
-                 "parts": {}}
+                 "parts": {}, "undecided": []}
             ]
             for r in rows:
                 out.append(
@@ -151,6 +155,7 @@ def report_frame(profile: str, chapters: list[str] | None = None) -> pd.DataFram
                         "parts": dict(r.get("parts", {})),
                         "note": r["note"],
                         "intervals": list(r.get("intervals", [])),
+                        "undecided": list(r.get("undecided", [])),
                         "evidence": r["chapter"],
                     }
                 )
@@ -167,6 +172,36 @@ def verdict_counts(frame: pd.DataFrame) -> pd.DataFrame:
     table = pd.crosstab(first["verdict"], column).reindex(index=list(VERDICTS), fill_value=0)
     cols = ["the paper's method", "the working method", "claims about no method"]
     return table.reindex(columns=cols, fill_value=0).rename_axis(index="verdict", columns=None)
+
+
+def undecided_frame(frame: pd.DataFrame, wide_seeds: int) -> pd.DataFrame:
+    """One row per inconclusive part of each inconclusive verdict (each (claim, method) once, as
+    in :func:`verdict_counts`): the interval, the threshold it straddles, the training seeds it was
+    computed from, the seeds it would need to decide at the spread it measured, and whether
+    ``wide_seeds`` seeds would ("no number" when the estimate is on the threshold, "?" when the
+    part had no interval to scale)."""
+    first = frame.drop_duplicates(["id", "method"], keep="first")
+    rows = []
+    for _, r in first[first["verdict"] == "inconclusive"].iterrows():
+        for u in r["undecided"] or [{"part": "", "interval": None, "threshold": None, "seeds": None,
+                                     "seeds_needed": None}]:
+            needed = u["seeds_needed"]
+            seeds = u["seeds"]
+            now = max(seeds) if isinstance(seeds, list) else seeds
+            if u["interval"] is None:
+                within = "?"
+            elif needed is None:
+                within = "no number"
+            else:
+                within = "yes" if needed <= wide_seeds else "no"
+            method = r["method"] if isinstance(r["method"], str) else ""  # None or NaN: no method
+            rows.append({"claim": r["id"], "method": method, "judged": r["judged"],
+                         "part": u["part"], "interval": u["interval"] or "", "threshold": u["threshold"],
+                         "seeds": now, "seeds needed": needed,
+                         f"decided by {wide_seeds} seeds": within})
+    columns = ["claim", "method", "judged", "part", "interval", "threshold", "seeds", "seeds needed",
+               f"decided by {wide_seeds} seeds"]
+    return pd.DataFrame(rows, columns=columns)
 
 
 def compare_builds(profile_a: str, profile_b: str) -> pd.DataFrame:

@@ -22,7 +22,7 @@ from .. import paper
 from ..evaluate import uncertainty as U
 from ..evaluate.uncertainty import Interval
 
-__all__ = ["Judgement", "threshold", "judge", "el_eom", "zoh_matrices", "torque_one_move", "pcc_printed",
+__all__ = ["Judgement", "threshold", "judge", "undecided", "el_eom", "zoh_matrices", "torque_one_move", "pcc_printed",
            "pcc_learned", "dkrc_b_matrix", "dkrc_samples", "all_starts", "dkrc_exact_upright",
            "mpc_plan_followed", "el_mpc_range", "dkrc_vs_el_time", "most_games", "ddpg_not_exact",
            "dkrc_less_training", "deployment_patterns", "energy_lower", "robust_noise", "lunar_lander",
@@ -31,10 +31,12 @@ __all__ = ["Judgement", "threshold", "judge", "el_eom", "zoh_matrices", "torque_
 
 @dataclass(frozen=True)
 class Judgement:
-    """A claim's verdict and the outcome (holds, fails, inconclusive) of each of its parts."""
+    """A claim's verdict and the outcome (holds, fails, inconclusive) of each of its parts, and for
+    each inconclusive part what more seeds would decide (:func:`undecided`)."""
 
     verdict: str
     parts: dict[str, str] = field(default_factory=dict)
+    undecided: list[dict] = field(default_factory=list)
 
 
 METHODS = {"paper": "dkrc-faithful-mpc", "working": "dkrc-mpc"}
@@ -60,7 +62,24 @@ def threshold(claim_id: str, name: str) -> float:
 
 def judge(**parts: str) -> Judgement:
     """The judgement of a claim from its parts' outcomes (keyword: the part, value: its outcome)."""
-    return Judgement(U.verdict(*parts.values()), dict(parts))
+    return Judgement(U.verdict(*parts.values()), {k: str(v) for k, v in parts.items()}, undecided(parts))
+
+
+def undecided(parts: dict) -> list[dict]:
+    """Each inconclusive part's interval, the threshold it straddles, the training seeds it was
+    computed from and the seeds it would need to decide at its measured spread
+    (:func:`~dkrc_lib.evaluate.uncertainty.seeds_to_decide`; None: no number does at this
+    estimate, or the part had no interval to scale: a subset of too few seeds' games)."""
+    out = []
+    for part, outcome in parts.items():
+        if outcome != "inconclusive":
+            continue
+        iv, t = getattr(outcome, "interval", None), getattr(outcome, "threshold", None)
+        seeds = None if iv is None else (list(iv.seeds) if isinstance(iv.seeds, tuple) else iv.seeds)
+        out.append({"part": part, "interval": None if iv is None else iv.text("{:.3g}"),
+                    "threshold": t, "seeds": seeds,
+                    "seeds_needed": None if iv is None or t is None else U.seeds_to_decide(iv, t)})
+    return out
 
 
 def _holds(flag: bool) -> str:
@@ -77,9 +96,9 @@ def _on_subset(interval: Interval | None, outcome) -> str:
     """The outcome of a part measured on a subset of the games: inconclusive when there is no
     such game, or the games come from fewer than :data:`MIN_SEEDS` training seeds."""
     if interval is None:
-        return "inconclusive"
+        return U.Outcome("inconclusive")
     seeds = min(interval.seeds) if isinstance(interval.seeds, tuple) else interval.seeds
-    return "inconclusive" if seeds < MIN_SEEDS else outcome(interval)
+    return U.Outcome("inconclusive", interval) if seeds < MIN_SEEDS else outcome(interval)
 
 
 # chapter 1: the Euler-Lagrange model

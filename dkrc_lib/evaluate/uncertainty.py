@@ -16,7 +16,9 @@ controllers with each other, therefore rests here on an interval of its statisti
 
 :func:`compare` turns an interval and a threshold into ``"holds"``, ``"fails"`` or
 ``"inconclusive"`` (the interval straddles the threshold), and :func:`verdict` maps that onto
-the ledger's verdicts. With five seeds the bootstrap's percentile interval is on the narrow side
+the ledger's verdicts. An inconclusive outcome keeps the interval and the threshold it straddles
+(:class:`Outcome`), and :func:`seeds_to_decide` says how many training seeds the interval would
+need, at the spread it measured, to lie on one side. With five seeds the bootstrap's percentile interval is on the narrow side
 (it cannot see a seed worse than the five drawn), so "holds" and "fails" are the evidence of these
 seeds, not a guarantee.
 """
@@ -30,8 +32,8 @@ import numpy as np
 
 from ..config import check_int
 
-__all__ = ["Interval", "mean_interval", "difference_interval", "share_interval", "compare", "verdict", "within",
-           "N_BOOT", "LEVEL"]
+__all__ = ["Interval", "Outcome", "mean_interval", "difference_interval", "share_interval", "compare", "verdict",
+           "within", "seeds_to_decide", "N_BOOT", "LEVEL"]
 
 N_BOOT = 4000
 """Bootstrap resamples."""
@@ -145,18 +147,57 @@ def share_interval(flags: Sequence[bool], level: float = LEVEL) -> Interval:
     return Interval(p, max(0.0, centre - half), min(1.0, centre + half), n, 0, "Wilson", level)
 
 
-def compare(interval: Interval, threshold: float, higher: bool = True) -> str:
+class Outcome(str):
+    """A part's outcome (``"holds"``, ``"fails"``, ``"inconclusive"``: it compares and prints as
+    that string) with the ``interval`` it was decided on and, when inconclusive, the
+    ``threshold`` the interval straddles."""
+
+    interval: Interval | None
+    threshold: float | None
+
+    def __new__(cls, outcome: str, interval: Interval | None = None, threshold: float | None = None):
+        if outcome not in _OUTCOMES:
+            raise ValueError(f"an outcome must be one of {_OUTCOMES}, got {outcome!r}")
+        self = super().__new__(cls, outcome)
+        self.interval, self.threshold = interval, threshold
+        return self
+
+
+def compare(interval: Interval, threshold: float, higher: bool = True) -> Outcome:
     """``"holds"`` if the whole interval is on the good side of ``threshold`` (above it when
     ``higher``, else below), ``"fails"`` if it is wholly on the other side, ``"inconclusive"``
-    if it straddles it."""
-    low, high = interval.low, interval.high
+    if it straddles it (an :class:`Outcome` that keeps the interval and the threshold)."""
+    low, high, t = interval.low, interval.high, threshold
     if not higher:
-        low, high, threshold = -high, -low, -threshold
-    if low > threshold:
-        return "holds"
-    if high < threshold:
-        return "fails"
-    return "inconclusive"
+        low, high, t = -high, -low, -t
+    if low > t:
+        return Outcome("holds", interval)
+    if high < t:
+        return Outcome("fails", interval)
+    return Outcome("inconclusive", interval, float(threshold))
+
+
+def seeds_to_decide(interval: Interval, threshold: float) -> int | None:
+    """How many training seeds an interval that straddles ``threshold`` would need for it to lie
+    on one side, at the spread it measured: its width on the threshold's side shrinks as one over
+    the square root of the seeds (the games per seed kept), so ``n * (width / gap)^2`` seeds,
+    where ``gap`` is the distance of the estimate from the threshold. For a difference of two
+    controllers it is the seeds of each side, both scaled alike (the larger side's count). None
+    when the estimate is on the threshold: no number of seeds decides it at this estimate.
+
+    Raises
+    ------
+    ValueError
+        If the interval does not straddle the threshold (it is decided already).
+    """
+    if not interval.low <= threshold <= interval.high:
+        raise ValueError(f"the interval {interval.text()} does not straddle {threshold}: it is decided")
+    gap = abs(interval.estimate - threshold)
+    if gap == 0:
+        return None
+    width = interval.estimate - interval.low if threshold < interval.estimate else interval.high - interval.estimate
+    seeds = max(interval.seeds) if isinstance(interval.seeds, tuple) else interval.seeds
+    return int(np.ceil(seeds * (width / gap) ** 2 - 1e-9))  # a whole count is not rounded up by float error
 
 
 def _checked(outcomes, allow_empty: bool = False) -> tuple[str, ...]:
@@ -169,16 +210,19 @@ def _checked(outcomes, allow_empty: bool = False) -> tuple[str, ...]:
     return outcomes
 
 
-def within(interval: Interval, low: float, high: float) -> str:
+def within(interval: Interval, low: float, high: float) -> Outcome:
     """Two-sided: ``"holds"`` if the whole interval lies in [low, high], ``"fails"`` if it lies
-    wholly outside it, ``"inconclusive"`` if it straddles an end."""
+    wholly outside it, ``"inconclusive"`` if it straddles an end (the end nearer its estimate
+    when it straddles both)."""
     if not low <= high:
         raise ValueError(f"within needs low <= high, got [{low}, {high}]")
     if low <= interval.low and interval.high <= high:
-        return "holds"
+        return Outcome("holds", interval)
     if interval.high < low or interval.low > high:
-        return "fails"
-    return "inconclusive"
+        return Outcome("fails", interval)
+    ends = [e for e in (low, high) if interval.low <= e <= interval.high]
+    end = min(ends, key=lambda e: abs(interval.estimate - e))
+    return Outcome("inconclusive", interval, float(end))
 
 
 def verdict(*outcomes: str) -> str:
