@@ -48,7 +48,8 @@ class Profile(Config):
     angle_step_deg: int
     """Step of the grids of starting angles from rest (degrees)."""
     reference_seeds: int = 3
-    """Training seeds of seed group ``"reference"``: reference agents on which no verdict rests."""
+    """Training seeds of seed group ``"reference"``: SB3's DDPG (the working method of the claim about
+    DDPG alone; three in the paper profile, a seed costs minutes)."""
     first_seed: int = 0
     """The first training seed of every learned controller (the builds of two profiles that differ
     only in it, with disjoint seeds, check that the verdicts do not depend on the seeds drawn)."""
@@ -163,7 +164,8 @@ games of :data:`~dkrc_lib.evaluate.rollouts.EVAL_SEED` that the verdicts rest on
 SEED_GROUPS = {
     "verdict": "controllers whose verdicts compare them with a threshold or with each other "
                "(dkrc-mpc, the paper's DDPG, the faithful DKRC): ``verdict_seeds``",
-    "reference": "reference agents on which no verdict rests (SB3's DDPG): ``reference_seeds``",
+    "reference": "the well-kept reference agent (SB3's DDPG), the working method of the one claim "
+                 "about DDPG alone: ``reference_seeds``",
     "default": "the other learned pendulum controllers: ``n_train_seeds``",
     "lander": "the lander's DKRC controllers: ``lander_train_seeds``",
     "lander-rl": "the lander's RL agents (minutes per seed): ``lander_rl_seeds``",
@@ -248,10 +250,12 @@ PROFILES["paper-wide"] = PROFILES["paper"].replace(
                 " rests on (a cluster's build)",
     verdict_seeds=WIDE_SEEDS,
     n_train_seeds=WIDE_SEEDS,
+    reference_seeds=WIDE_SEEDS,
     lander_train_seeds=WIDE_SEEDS,
 )
-"""The paper profile at 30 seeds in the groups ``verdict``, ``default`` and ``lander`` (the
-reference agents and the lander's RL agents, on which no verdict rests, keep theirs): the
+"""The paper profile at 30 seeds in the groups ``verdict``, ``default``, ``reference`` (SB3's
+DDPG is the working method of the claims about DDPG alone) and ``lander``; the lander's RL
+agents, on which no verdict rests, keep theirs. The
 intervals of the verdicts narrow by about sqrt(3) to sqrt(6). The report says, per inconclusive
 verdict, whether that is enough (:func:`dkrc_lib.book.ledger.undecided_frame`)."""
 

@@ -189,3 +189,17 @@ def test_the_report_says_how_many_seeds_each_inconclusive_part_needs(data_dir):
     assert (paper_row["seeds needed"], paper_row["decided by 50 seeds"]) == (90, "no")
     assert (working_row["seeds needed"], working_row["decided by 50 seeds"]) == (40, "yes")
     assert table.loc[("pcc-printed", ""), "decided by 50 seeds"] == "?"
+
+
+def test_the_wide_profile_is_the_paper_profile_with_thirty_seeds_where_verdicts_rest():
+    from dkrc_lib.profiles import WIDE_SEEDS, get_profile
+
+    paper, wide = get_profile("paper"), get_profile("paper-wide")
+    assert wide.replace(name="paper", description=paper.description, verdict_seeds=paper.verdict_seeds,
+                        n_train_seeds=paper.n_train_seeds, lander_train_seeds=paper.lander_train_seeds,
+                        reference_seeds=paper.reference_seeds) == paper
+    for name in ("dkrc-mpc", "ddpg", "dkrc-faithful-mpc", "dkrc-mpc-kalman", "sb3-ddpg", "lander-dkrc-mpc",
+                 "lander-dkrc-faithful-mpc"):
+        assert registry.seeds_for(name, wide) == list(range(WIDE_SEEDS)), name
+    for name in ("lander-ddpg", "lander-sb3"):  # no verdict rests on them
+        assert registry.seeds_for(name, wide) == registry.seeds_for(name, paper), name

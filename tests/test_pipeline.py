@@ -12,7 +12,7 @@ from dkrc_lib.book import pipeline
 def test_profiles_are_defined_once_and_refuse_unknown_names():
     assert profiles.get_profile("quick").name == "quick"
     assert profiles.get_profile("paper").dkrc_epochs == 70
-    assert profiles.profile_names() == ["quick", "paper", "paper-alt-seeds"]
+    assert profiles.profile_names() == ["quick", "paper", "paper-alt-seeds", "paper-wide"]
     P = profiles.get_profile("quick")
     assert profiles.get_profile(P) is P
     with pytest.raises(ValueError, match="unknown profile 'fast'; choose one of quick, paper"):
