@@ -18,9 +18,9 @@ controllers with each other, therefore rests here on an interval of its statisti
 ``"inconclusive"`` (the interval straddles the threshold), and :func:`verdict` maps that onto
 the ledger's verdicts. An inconclusive outcome keeps the interval and the threshold it straddles
 (:class:`Outcome`), and :func:`seeds_to_decide` says how many training seeds the interval would
-need, at the spread it measured, to lie on one side. With five seeds the bootstrap's percentile interval is on the narrow side
-(it cannot see a seed worse than the five drawn), so "holds" and "fails" are the evidence of these
-seeds, not a guarantee.
+need, at the spread it measured, to lie on one side. With five seeds the bootstrap's percentile
+interval is on the narrow side (it cannot see a seed worse than the five drawn), so "holds" and
+"fails" are the evidence of these seeds, not a guarantee.
 """
 
 from __future__ import annotations
