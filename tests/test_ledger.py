@@ -203,3 +203,17 @@ def test_the_wide_profile_is_the_paper_profile_with_thirty_seeds_where_verdicts_
         assert registry.seeds_for(name, wide) == list(range(WIDE_SEEDS)), name
     for name in ("lander-ddpg", "lander-sb3"):  # no verdict rests on them
         assert registry.seeds_for(name, wide) == registry.seeds_for(name, paper), name
+
+
+def test_a_part_on_too_few_seeds_has_no_seed_count(data_dir):
+    from dkrc_lib.book import verdicts
+    from dkrc_lib.evaluate import uncertainty as U
+
+    one_seed = U.Interval(0.5, 0.2, 0.8, 1, 10, "bootstrap")
+    judged = verdicts.judge(exact=verdicts._on_subset(one_seed, lambda iv: U.compare(iv, 0.4)))
+    assert judged.verdict == "inconclusive" and judged.undecided[0]["seeds_needed"] is None
+    led = ledger.Ledger("01_euler_lagrange", "quick")
+    led.record("pcc-printed", "m", judged)
+    led.save()
+    table = ledger.undecided_frame(ledger.report_frame("quick"), 30)
+    assert table["decided by 30 seeds"].tolist() == ["?"]

@@ -179,7 +179,7 @@ def undecided_frame(frame: pd.DataFrame, wide_seeds: int) -> pd.DataFrame:
     in :func:`verdict_counts`): the interval, the threshold it straddles, the training seeds it was
     computed from, the seeds it would need to decide at the spread it measured, and whether
     ``wide_seeds`` seeds would ("no number" when the estimate is on the threshold, "?" when the
-    part had no interval to scale)."""
+    part had no interval to scale: no game, or a subset of too few seeds' games)."""
     first = frame.drop_duplicates(["id", "method"], keep="first")
     rows = []
     for _, r in first[first["verdict"] == "inconclusive"].iterrows():
@@ -188,7 +188,7 @@ def undecided_frame(frame: pd.DataFrame, wide_seeds: int) -> pd.DataFrame:
             needed = u["seeds_needed"]
             seeds = u["seeds"]
             now = max(seeds) if isinstance(seeds, list) else seeds
-            if u["interval"] is None:
+            if u["interval"] is None or u["threshold"] is None:  # no interval of enough seeds to scale
                 within = "?"
             elif needed is None:
                 within = "no number"
