@@ -255,9 +255,9 @@ PROFILES["paper-wide"] = PROFILES["paper"].replace(
 )
 """The paper profile at 30 seeds in the groups ``verdict``, ``default``, ``reference`` (SB3's
 DDPG is the working method of the claims about DDPG alone) and ``lander``; the lander's RL
-agents, on which no verdict rests, keep theirs. The
-intervals of the verdicts narrow by about sqrt(3) to sqrt(6). The report says, per inconclusive
-verdict, whether that is enough (:func:`dkrc_lib.book.ledger.undecided_frame`)."""
+agents, on which no verdict rests, keep theirs. The intervals of the verdicts narrow by about
+sqrt(3) to sqrt(6); the report says, per inconclusive verdict, whether that is enough
+(:func:`dkrc_lib.book.ledger.undecided_frame`)."""
 
 
 def profile_names() -> list[str]:

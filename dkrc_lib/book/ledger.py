@@ -186,8 +186,6 @@ def undecided_frame(frame: pd.DataFrame, wide_seeds: int) -> pd.DataFrame:
         for u in r["undecided"] or [{"part": "", "interval": None, "threshold": None, "seeds": None,
                                      "seeds_needed": None}]:
             needed = u["seeds_needed"]
-            seeds = u["seeds"]
-            now = max(seeds) if isinstance(seeds, list) else seeds
             if u["interval"] is None or u["threshold"] is None:  # no interval of enough seeds to scale
                 within = "?"
             elif needed is None:
@@ -197,7 +195,7 @@ def undecided_frame(frame: pd.DataFrame, wide_seeds: int) -> pd.DataFrame:
             method = r["method"] if isinstance(r["method"], str) else ""  # None or NaN: no method
             rows.append({"claim": r["id"], "method": method, "judged": r["judged"],
                          "part": u["part"], "interval": u["interval"] or "", "threshold": u["threshold"],
-                         "seeds": now, "seeds needed": needed,
+                         "seeds": u["seeds"], "seeds needed": needed,
                          f"decided by {wide_seeds} seeds": within})
     columns = ["claim", "method", "judged", "part", "interval", "threshold", "seeds", "seeds needed",
                f"decided by {wide_seeds} seeds"]

@@ -67,7 +67,7 @@ def judge(**parts: str) -> Judgement:
 
 def undecided(parts: dict) -> list[dict]:
     """Each inconclusive part's interval, the threshold it straddles, the training seeds it was
-    computed from and the seeds it would need to decide at its measured spread
+    computed from (:func:`~dkrc_lib.evaluate.uncertainty.seeds_of`) and the seeds it would need to decide at its measured spread
     (:func:`~dkrc_lib.evaluate.uncertainty.seeds_to_decide`; None: no number does at this
     estimate, or the part had no interval to scale: a subset of too few seeds' games)."""
     out = []
@@ -75,9 +75,8 @@ def undecided(parts: dict) -> list[dict]:
         if outcome != "inconclusive":
             continue
         iv, t = getattr(outcome, "interval", None), getattr(outcome, "threshold", None)
-        seeds = None if iv is None else (list(iv.seeds) if isinstance(iv.seeds, tuple) else iv.seeds)
         out.append({"part": part, "interval": None if iv is None else iv.text("{:.3g}"),
-                    "threshold": t, "seeds": seeds,
+                    "threshold": t, "seeds": None if iv is None else U.seeds_of(iv),
                     "seeds_needed": None if iv is None or t is None else U.seeds_to_decide(iv, t)})
     return out
 

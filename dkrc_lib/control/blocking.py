@@ -61,8 +61,7 @@ def block_maps(As, Bs, cs, lengths) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 class MoveBlockedMPC(BilinearMPC):
     """:class:`~dkrc_lib.control.policies.BilinearMPC` (planner ``"rti"``, the task's quadratic cost
-    ``"obs"``) with
-    its inputs held in blocks of ``lengths`` steps (see the module's text).
+    ``"obs"``) with its inputs held in blocks of ``lengths`` steps (see the module's text).
 
     The next plan linearises along the previous one moved one *step* on (not one block): the
     previous plan's inputs are read per step, shifted, and read again at the new blocks' starts.
@@ -72,19 +71,19 @@ class MoveBlockedMPC(BilinearMPC):
         self.lengths = check_lengths(lengths)
         super().__init__(model, len(self.lengths), "obs", backend=backend, planner="rti", task=task,
                          override=override)
-        self._starts = np.concatenate([[0], np.cumsum(self.lengths)[:-1]])
+        self._ends = np.concatenate([[0], np.cumsum(self.lengths)])  # the blocks' first steps, the end
         self.mpc.shifted_plan = self._moved_on  # the QP's warm start too
 
     @property
     def steps(self) -> int:
         """How many steps the plan spans."""
-        return int(self.lengths.sum())
+        return int(self._ends[-1])
 
     def _moved_on(self) -> np.ndarray | None:
         if self.mpc.plan_u is None:
             return None
         per_step = np.repeat(self.mpc.plan_u, self.lengths, axis=0)
-        return np.vstack([per_step[1:], per_step[-1:]])[self._starts]
+        return np.vstack([per_step[1:], per_step[-1:]])[self._ends[:-1]]
 
     def _plan(self, z0) -> np.ndarray:
         per_step = np.repeat(self.nominal_inputs(), self.lengths, axis=0)
@@ -97,4 +96,4 @@ class MoveBlockedMPC(BilinearMPC):
         if self.mpc.plan_z is None:
             return None
         z = self.model.rollout(self._z0, np.repeat(self.mpc.plan_u, self.lengths, axis=0))
-        return z[np.concatenate([[0], np.cumsum(self.lengths)])]
+        return z[self._ends]

@@ -33,7 +33,7 @@ import numpy as np
 from ..config import check_int
 
 __all__ = ["Interval", "Outcome", "mean_interval", "difference_interval", "share_interval", "compare", "verdict",
-           "within", "seeds_to_decide", "N_BOOT", "LEVEL"]
+           "within", "seeds_of", "seeds_to_decide", "N_BOOT", "LEVEL"]
 
 N_BOOT = 4000
 """Bootstrap resamples."""
@@ -177,6 +177,11 @@ def compare(interval: Interval, threshold: float, higher: bool = True) -> Outcom
     return Outcome("inconclusive", interval, float(threshold))
 
 
+def seeds_of(interval: Interval) -> int:
+    """The training seeds an interval was computed from (a difference's: its larger side's)."""
+    return max(interval.seeds) if isinstance(interval.seeds, tuple) else interval.seeds
+
+
 def seeds_to_decide(interval: Interval, threshold: float) -> int | None:
     """How many training seeds an interval that straddles ``threshold`` would need for it to lie
     on one side, at the spread it measured: its width on the threshold's side shrinks as one over
@@ -196,8 +201,7 @@ def seeds_to_decide(interval: Interval, threshold: float) -> int | None:
     if gap == 0:
         return None
     width = interval.estimate - interval.low if threshold < interval.estimate else interval.high - interval.estimate
-    seeds = max(interval.seeds) if isinstance(interval.seeds, tuple) else interval.seeds
-    return int(np.ceil(seeds * (width / gap) ** 2 - 1e-9))  # a whole count is not rounded up by float error
+    return int(np.ceil(seeds_of(interval) * (width / gap) ** 2 - 1e-9))  # a whole count is not rounded up by float error
 
 
 def _checked(outcomes, allow_empty: bool = False) -> tuple[str, ...]:
