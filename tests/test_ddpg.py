@@ -13,7 +13,7 @@ from dkrc_lib.learn import ddpg
 def test_soft_update_is_the_papers_formula():
     a, b = torch.nn.Linear(2, 2), torch.nn.Linear(2, 2)
     before = [p.detach().clone() for p in b.parameters()]
-    ddpg._soft_update(b, a, 0.1)
+    ddpg._soft_update(list(b.parameters()), list(a.parameters()), 0.1)
     for new, old, src in zip(b.parameters(), before, a.parameters()):
         torch.testing.assert_close(new, 0.1 * src + 0.9 * old)
 
@@ -116,3 +116,28 @@ def test_ddpg_trains_on_the_lander_without_bootstrapping_through_the_end():
     again = ddpg.train_ddpg(cfg, seed=0)
     obs = np.zeros(8, np.float32)
     np.testing.assert_array_equal(policy.act(obs), again.act(obs))  # same seed, same policy
+
+
+def test_plain_forward_is_the_modules_forward_bit_for_bit():
+    torch.manual_seed(0)
+    x = torch.randn(16, 3)
+    for net in (ddpg.Actor((8, 6)).net, ddpg.Critic((8, 6), obs_dim=2).net):
+        assert torch.equal(ddpg._forward(ddpg._layers(net), x), net(x))
+    with pytest.raises(TypeError, match="no plain forward for Sigmoid"):
+        ddpg._layers(torch.nn.Sequential(torch.nn.Sigmoid()))
+
+
+def test_adam_on_given_gradients_is_torchs_fused_adam_bit_for_bit():
+    torch.manual_seed(0)
+    a, b = ddpg.Actor((8, 6)), ddpg.Actor((8, 6))
+    b.load_state_dict(a.state_dict())
+    reference = torch.optim.Adam(a.parameters(), lr=1e-2, fused=True)
+    ours = ddpg._Adam(list(b.parameters()), lr=1e-2)
+    for _ in range(5):
+        x = torch.randn(16, 3)
+        reference.zero_grad()
+        (a(x) ** 2).mean().backward()
+        reference.step()
+        ours.step(torch.autograd.grad((b(x) ** 2).mean(), ours.params))
+    for p, q in zip(a.parameters(), b.parameters()):
+        assert torch.equal(p, q)

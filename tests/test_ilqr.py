@@ -135,3 +135,58 @@ def test_the_compiled_passes_of_a_bilinear_model_give_the_plain_passes_plan():
     np.testing.assert_allclose(plans[0].u, plans[1].u, rtol=0, atol=1e-10)
     np.testing.assert_allclose(plans[0].z, plans[1].z, rtol=0, atol=1e-10)
     assert np.max(np.abs(plans[0].u)) == pytest.approx(0.5)  # the bound is reached and kept
+
+
+class _TwoInputBilinear(_Bilinear):
+    """z' = A z + B u + u_0 N_0 z + u_1 N_1 z: two inputs (the lander's model has two)."""
+
+    def __init__(self, rng, n=6, compiled=True):
+        super().__init__(rng, n, compiled)
+        self.B = 0.1 * rng.standard_normal((n, 2))
+        self._N = 0.05 * rng.standard_normal((2, n, n))
+        if compiled:
+            self.N = self._N
+
+    def step(self, z, u):
+        return self.A @ z + self.B @ u + sum(u[j] * (self._N[j] @ z) for j in range(2))
+
+    def linearise(self, z, u):
+        As = self.A[None] + np.einsum("hj,jik->hik", u, self._N)
+        Bs = self.B[None] + np.einsum("jik,hk->hij", self._N, z)
+        return As, Bs, -np.einsum("hij,hj->hi", Bs - self.B[None], u)
+
+
+def test_two_inputs_compiled_passes_give_the_plain_passes_plan_and_keep_each_bound():
+    n, H = 6, 25
+    Q, P, R = np.eye(n), 2 * np.eye(n), np.array([0.05, 0.02])
+    stage = lambda z: (np.repeat(Q[None], len(z), 0), np.zeros((len(z), n)))  # noqa: E731
+
+    def cost(z, u):
+        return float(np.einsum("hi,hi->", z[1:H], z[1:H]) + z[H] @ P @ z[H] + np.sum(R * u**2))
+
+    z0 = np.linspace(-1.0, 1.0, n)
+    plans = [ilqr.ilqr(_TwoInputBilinear(np.random.default_rng(3), n, compiled), z0, np.zeros((H, 2)), cost,
+                       stage, P, R, [0.5, 0.2], np.eye(n), iterations=20, tol=1e-9) for compiled in (True, False)]
+    assert plans[0].iterations == plans[1].iterations > 1
+    np.testing.assert_allclose(plans[0].u, plans[1].u, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(plans[0].z, plans[1].z, rtol=0, atol=1e-10)
+    assert np.max(np.abs(plans[0].u), axis=0) == pytest.approx([0.5, 0.2])  # each input's own bound
+
+
+def test_two_inputs_linear_quadratic_problem_is_solved_in_one_iteration_as_the_qp_solves_it():
+    dt = 0.1
+    A = np.array([[1.0, dt], [0.0, 1.0]])
+    B = np.array([[0.5 * dt**2, 0.0], [dt, 0.5 * dt]])
+    Q, R = np.diag([1.0, 0.1]), np.array([0.01, 0.03])
+    ref = mpc.MPC(A, B, np.eye(2), Q, R, horizon=20, umax=1e6, terminal="riccati")
+    stage = lambda z: (np.repeat(Q[None], len(z), 0), np.zeros((len(z), 2)))  # noqa: E731
+
+    def cost(z, u):
+        return float(np.einsum("hi,ij,hj->", z[1:20], Q, z[1:20]) + z[20] @ ref.P @ z[20] + np.sum(R * u**2))
+
+    z0 = np.array([1.0, -0.5])
+    ref.solve(z0)
+    plan = ilqr.ilqr(_Linear(A, B), z0, np.zeros((20, 2)), cost, stage, ref.P, R, [1e6, 1e6], np.eye(2),
+                     iterations=5)
+    np.testing.assert_allclose(plan.u, ref.plan_u, rtol=1e-6, atol=1e-9)
+    assert plan.iterations == 2 and plan.converged  # the second iteration finds nothing to improve

@@ -18,11 +18,12 @@ bounds clamp are held there (their feedback gain is zeroed, as in box-constraine
 On a linear model with a quadratic cost and inactive bounds the first iteration is the exact
 LQ solution (the finite-horizon LQR), and the second finds nothing to improve.
 
-For one input the backward pass, and for a one-input bilinear model
-``z' = A z + u (N z + b)`` (:class:`~dkrc_lib.learn.bilinear.BilinearModel`) the rollouts, are
-compiled by numba (``cache=True``: the first use on a machine compiles them, in a few seconds):
-the same operations as the plain passes, without numpy's cost per call on 30 small products per
-pass, which made a control step of ``dkrc-mpc`` take about 4 ms instead of 1.
+The backward pass, and for a bilinear model ``z' = A z + B u + sum_j u_j N_j z``
+(:class:`~dkrc_lib.learn.bilinear.BilinearModel`) the rollouts, are compiled by numba
+(``cache=True``: the first use on a machine compiles them, in a few seconds): the same operations
+as plain numpy, without its cost per call on 30 small products per pass, which made a control step
+of ``dkrc-mpc`` (one input) take about 4 ms instead of 1, and one of the lander's (two inputs)
+about 4 ms instead of 1.5. One input has passes of its own, with scalars for the 1 x 1 matrices.
 """
 
 from __future__ import annotations
@@ -75,24 +76,34 @@ def _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg):
     if m == 1:
         return _backward_one(np.ascontiguousarray(As), np.ascontiguousarray(Bs[:, :, 0]), lx, lxx, Vx, Vxx,
                              np.ascontiguousarray(u[:, 0]), float(2.0 * R[0] + reg), float(R[0]), float(umax[0]))
+    Ruu = 2.0 * np.diag(R) + reg * np.eye(m)
+    return _backward_many(np.ascontiguousarray(As), np.ascontiguousarray(Bs), lx, lxx, Vx, Vxx,
+                          np.ascontiguousarray(u), Ruu, 2.0 * R, umax)
+
+
+@njit(cache=True)
+def _backward_many(As, Bs, lx, lxx, Vx, Vxx, u, Ruu, R2, umax):  # pragma: no cover - compiled
+    """:func:`_backward` for any number of inputs, compiled."""
+    H, n = As.shape[0], As.shape[1]
+    m = Bs.shape[2]
     k = np.zeros((H, m))
     K = np.zeros((H, m, n))
-    Ruu = 2.0 * np.diag(R) + reg * np.eye(m)
+    Vx, Vxx = Vx.copy(), Vxx.copy()
     for t in range(H - 1, -1, -1):
         A, B = As[t], Bs[t]
         VxxA = Vxx @ A
         Qx = lx[t] + Vx @ A
-        Qu = 2.0 * R * u[t] + Vx @ B
+        Qu = R2 * u[t] + Vx @ B
         Qxx = lxx[t] + A.T @ VxxA
-        Quu = Ruu + B.T @ Vxx @ B
+        Quu = Ruu + (B.T @ Vxx) @ B
         Qux = B.T @ VxxA
         Quu_inv = np.linalg.inv(0.5 * (Quu + Quu.T))
-        kt, Kt = -Quu_inv @ Qu, -Quu_inv @ Qux
-        target = u[t] + kt
-        clamped = np.abs(target) > umax
-        if clamped.any():  # hold a clamped input at its bound, without feedback
-            kt = np.where(clamped, np.clip(target, -umax, umax) - u[t], kt)
-            Kt = np.where(clamped[:, None], 0.0, Kt)
+        kt, Kt = -(Quu_inv @ Qu), -(Quu_inv @ Qux)
+        for j in range(m):  # hold a clamped input at its bound, without feedback
+            target = u[t, j] + kt[j]
+            if abs(target) > umax[j]:
+                kt[j] = min(max(target, -umax[j]), umax[j]) - u[t, j]
+                Kt[j] = 0.0
         k[t], K[t] = kt, Kt
         QuuK = Quu @ Kt
         Vx = Qx + kt @ QuuK + Qu @ Kt + kt @ Qux
@@ -157,6 +168,39 @@ def _rollout_bilinear(A, b, N, z0, u):  # pragma: no cover - compiled
     return z
 
 
+@njit(cache=True)
+def _feedback_bilinear_many(A, B, N, z, u, k, K, a, umax):  # pragma: no cover - compiled
+    """:func:`_feedback_bilinear` for a bilinear model of any number of inputs
+    ``z' = A z + B u + sum_j u_j N_j z``, compiled."""
+    H, m = u.shape
+    u_new = np.empty_like(u)
+    z_new = np.empty_like(z)
+    z_new[0] = z[0]
+    for t in range(H):
+        v = u[t] + a * k[t] + K[t] @ (z_new[t] - z[t])
+        for j in range(m):
+            v[j] = min(max(v[j], -umax[j]), umax[j])
+        u_new[t] = v
+        zn = A @ z_new[t] + B @ v
+        for j in range(m):
+            zn += v[j] * (N[j] @ z_new[t])
+        z_new[t + 1] = zn
+    return u_new, z_new
+
+
+@njit(cache=True)
+def _rollout_bilinear_many(A, B, N, z0, u):  # pragma: no cover - compiled
+    """:func:`rollout` of a bilinear model of any number of inputs, compiled."""
+    z = np.empty((u.shape[0] + 1, z0.shape[0]))
+    z[0] = z0
+    for t in range(u.shape[0]):
+        zn = A @ z[t] + B @ u[t]
+        for j in range(u.shape[1]):
+            zn += u[t, j] * (N[j] @ z[t])
+        z[t + 1] = zn
+    return z
+
+
 def _feedback(step, z, u, k, K, a, umax):
     """The forward pass of any model's ``step``: as :func:`_feedback_bilinear`."""
     u_new = np.empty_like(u)
@@ -189,13 +233,17 @@ def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, to
     """
     step = model.step
     N = getattr(model, "N", None)
-    bilinear = None  # a one-input bilinear model: the compiled forward pass
-    if N is not None and np.shape(N)[0] == 1 and np.shape(model.B)[1] == 1:
-        bilinear = (np.ascontiguousarray(model.A, float), np.ascontiguousarray(model.B[:, 0], float),
-                    np.ascontiguousarray(N[0], float))
     R, umax = np.asarray(R, float).reshape(-1), np.asarray(umax, float).reshape(-1)
     u = np.clip(np.asarray(u_init, float), -umax, umax)
-    z = rollout(step, z0, u) if bilinear is None else _rollout_bilinear(*bilinear, np.asarray(z0, float), u)
+    one = u.shape[1] == 1
+    bilinear = None  # a bilinear model: the compiled forward passes
+    if N is not None and np.shape(N)[0] == np.shape(model.B)[1] == u.shape[1]:
+        A, B, N = (np.ascontiguousarray(x, float) for x in (model.A, model.B, N))
+        bilinear = (A, B[:, 0], N[0]) if one else (A, B, N)
+    if bilinear is None:
+        z = rollout(step, z0, u)
+    else:
+        z = (_rollout_bilinear if one else _rollout_bilinear_many)(*bilinear, np.asarray(z0, float), u)
     J = cost(z, u)
     done = 0
     for done in range(1, iterations + 1):
@@ -205,8 +253,10 @@ def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, to
         for a in steps:
             if bilinear is None:
                 u_new, z_new = _feedback(step, z, u, k, K, a, umax)
-            else:
+            elif one:
                 u_new, z_new = _feedback_bilinear(*bilinear, z, u, k, K, float(a), float(umax[0]))
+            else:
+                u_new, z_new = _feedback_bilinear_many(*bilinear, z, u, k, K, float(a), umax)
             J_new = cost(z_new, u_new)
             if J_new < J:
                 break

@@ -29,6 +29,8 @@ from typing import ClassVar
 import numpy as np
 import torch
 from torch import nn
+from torch.nn import functional as F
+from torch.optim.adam import adam
 
 from ..config import Config, check_choice, check_int, check_positive, check_seed
 from ..envs import make_lander, make_pendulum
@@ -167,10 +169,52 @@ class OUNoise:
         return self.state
 
 
-def _soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
+def _soft_update(target: list, source: list, tau: float) -> None:
     # eq. target_nn: theta' <- tau theta + (1 - tau) theta' = theta' + tau (theta - theta')
     with torch.no_grad():
-        torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)
+        torch._foreach_lerp_(target, source, tau)
+
+
+def _layers(net: nn.Sequential) -> list:
+    """An :func:`~dkrc_lib.learn.nets.mlp`'s layers as ``(weight, bias)`` pairs and activation
+    functions, for :func:`_forward`."""
+    out = []
+    for layer in net:
+        if isinstance(layer, nn.Linear):
+            out.append((layer.weight, layer.bias))
+        elif isinstance(layer, (nn.ReLU, nn.Tanh)):
+            out.append(torch.relu if isinstance(layer, nn.ReLU) else torch.tanh)
+        else:
+            raise TypeError(f"no plain forward for {type(layer).__name__}")
+    return out
+
+
+def _forward(layers: list, x: torch.Tensor) -> torch.Tensor:
+    """The network's forward pass on its own tensors: the kernels ``nn.Sequential`` calls, in
+    its order (the same numbers), without the cost of a module call per layer."""
+    for layer in layers:
+        x = F.linear(x, *layer) if isinstance(layer, tuple) else layer(x)
+    return x
+
+
+class _Adam:
+    """Adam (fused, as ``torch.optim.Adam(fused=True)``) on given gradients, through torch's
+    functional :func:`torch.optim.adam.adam`: the same kernels and state as the optimizer class
+    without its per-step bookkeeping (hooks, state lookup, profiling): the same numbers
+    (``tests/test_ddpg.py``), an update about a fifth faster with :func:`_forward`
+    (``benchmarks/bench_ddpg.py``)."""
+
+    def __init__(self, params: list, lr: float):
+        self.params, self.lr = params, lr
+        self.exp_avgs = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in params]
+        self.exp_avg_sqs = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in params]
+        self.steps = [torch.zeros((), dtype=torch.float32) for _ in params]
+
+    def step(self, grads) -> None:
+        with torch.no_grad():
+            adam(self.params, list(grads), self.exp_avgs, self.exp_avg_sqs, [], self.steps, fused=True,
+                 amsgrad=False, beta1=0.9, beta2=0.999, lr=self.lr, weight_decay=0.0, eps=1e-8,
+                 maximize=False)
 
 
 def _greedy_return(actor: Actor, starts: list[int], cfg=None) -> float:
@@ -209,9 +253,10 @@ def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> ActorP
     actor_t, critic_t = Actor(cfg.hidden, obs_dim, act_dim), Critic(cfg.hidden, obs_dim, act_dim)
     actor_t.load_state_dict(actor.state_dict())
     critic_t.load_state_dict(critic.state_dict())
-    # fused Adam: the same update rule in one kernel per step (about 4x faster on the CPU)
-    opt_a = torch.optim.Adam(actor.parameters(), lr=cfg.actor_lr, fused=True)
-    opt_c = torch.optim.Adam(critic.parameters(), lr=cfg.critic_lr, fused=True)
+    actor_p, critic_p = list(actor.parameters()), list(critic.parameters())
+    actor_tp, critic_tp = list(actor_t.parameters()), list(critic_t.parameters())
+    mu, q, mu_t, q_t = (_layers(net.net) for net in (actor, critic, actor_t, critic_t))
+    opt_a, opt_c = _Adam(actor_p, cfg.actor_lr), _Adam(critic_p, cfg.critic_lr)
     buffer = ReplayBuffer(min(cfg.buffer_size, cfg.total_steps), obs_dim, act_dim)
     noise = OUNoise(cfg.noise_sigma, cfg.ou_theta, rng) if not lander else \
         [OUNoise(cfg.noise_sigma, cfg.ou_theta, rng) for _ in range(act_dim)]
@@ -225,7 +270,7 @@ def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> ActorP
             a = rng.uniform(-1, 1, size=act_dim)
         else:
             with torch.no_grad():
-                a = actor(torch.as_tensor(obs)).numpy()
+                a = _forward(mu, torch.as_tensor(obs)).numpy()
             if not lander:
                 n = noise() if cfg.noise == "ou" else cfg.noise_sigma * rng.normal()
             else:
@@ -250,26 +295,20 @@ def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> ActorP
                 x, u, rr, x1 = buffer.sample(cfg.batch_size, rng)
             # critic: e_t = r_t + gamma Q'(x_{t+1}, mu'(x_{t+1})) - Q(x_t, u_t)   (eq. error_loss)
             with torch.no_grad():
+                q1 = _forward(q_t, torch.cat([x1, _forward(mu_t, x1)], dim=-1))
                 if lander:  # no bootstrap through the end of a game
-                    target = rr + cfg.gamma * (1.0 - done) * critic_t(x1, actor_t(x1))
+                    target = rr + cfg.gamma * (1.0 - done) * q1
                 else:
-                    target = rr + cfg.gamma * critic_t(x1, actor_t(x1))
-            critic_loss = ((target - critic(x, u)) ** 2).mean()
-            opt_c.zero_grad()
-            critic_loss.backward()
-            opt_c.step()
+                    target = rr + cfg.gamma * q1
+            critic_loss = ((target - _forward(q, torch.cat([x, u], dim=-1))) ** 2).mean()
+            opt_c.step(torch.autograd.grad(critic_loss, critic_p))
             # actor: ascend Q(x, mu(x)), the deterministic policy gradient   (eqs. DDPG_grad, policy);
-            # the critic's own gradients are not needed here (the next critic step zeroes them), so
-            # they are not computed: the same update, a tenth less work
-            critic.requires_grad_(False)
-            actor_loss = -critic(x, actor(x)).mean()
-            opt_a.zero_grad()
-            actor_loss.backward()
-            opt_a.step()
-            critic.requires_grad_(True)
+            # only the actor's gradients are asked for: the critic's are not computed
+            actor_loss = -_forward(q, torch.cat([x, _forward(mu, x)], dim=-1)).mean()
+            opt_a.step(torch.autograd.grad(actor_loss, actor_p))
             # targets: theta' <- tau theta + (1 - tau) theta'   (eq. target_nn)
-            _soft_update(critic_t, critic, cfg.tau)
-            _soft_update(actor_t, actor, cfg.tau)
+            _soft_update(critic_tp, critic_p, cfg.tau)
+            _soft_update(actor_tp, actor_p, cfg.tau)
             losses.append(critic_loss.item())
         if step % cfg.eval_every == 0 or step == cfg.total_steps:
             history["eval_steps"].append(step)
