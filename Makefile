@@ -7,6 +7,8 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-from-lock
 PROFILE ?= paper
+ENGINE ?=
+ADDRESS ?=
 
 .PHONY: book test browser chapters lock clean
 
@@ -17,9 +19,9 @@ $(STAMP): environment.lock pyproject.toml
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
 
-## Execute every chapter with papermill (profile $(PROFILE)) and build the book strictly.
+## Execute every chapter with papermill (profile $(PROFILE); ENGINE=ray [ADDRESS=host:port] for Ray) and build the book strictly.
 book: $(STAMP)
-	$(PY) -m dkrc_lib run --profile $(PROFILE)
+	$(PY) -m dkrc_lib run --profile $(PROFILE) $(if $(ENGINE),--engine $(ENGINE)) $(if $(ADDRESS),--address $(ADDRESS))
 	$(PY) -m dkrc_lib build
 
 ## The test suite: library tests, every chapter in the quick profile, a strict book build opened in Chromium.

@@ -8,6 +8,7 @@ import sys
 
 from .profiles import profile_names
 from .config import RunError, check_int
+from .workers import ENGINES
 
 __all__ = ["main"]
 
@@ -113,6 +114,11 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--book-dir", default=None, help="book folder (default: book/)")
     run.add_argument("--force", action="store_true",
                      help="execute every chapter, also those whose inputs are unchanged since their last run")
+    run.add_argument("--engine", choices=ENGINES, default=None,
+                     help="where the trainings and games run: the local worker pool (default), serially, "
+                          "or as Ray tasks")
+    run.add_argument("--address", default=None,
+                     help="address HOST:PORT of an existing Ray cluster (with --engine ray)")
     run.add_argument(
         "-p", "--param", type=_param, action="append", default=[], metavar="NAME=VALUE",
         help="extra notebook parameter (repeatable)",
@@ -160,7 +166,8 @@ def main(argv: list[str] | None = None) -> int:
             print("\n".join(pipeline.chapters()))
         elif args.command == "run":
             extra = dict(args.param)
-            pipeline.run_chapters(args.chapters, args.profile, book_dir, seed=args.seed, extra=extra, force=args.force)
+            pipeline.run_chapters(args.chapters, args.profile, book_dir, seed=args.seed, extra=extra, force=args.force,
+                                  engine=args.engine, address=args.address)
         elif args.command == "evaluate":
             _evaluate(args)
         elif args.command == "sweep":

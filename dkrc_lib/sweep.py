@@ -30,6 +30,7 @@ from .paths import data_dir, data_root, results_dir
 from .profiles import get_profile
 from .config import RunError, check_choice, check_int, check_seed
 from .evaluate.rollouts import EVAL_SEED, evaluate
+from .workers import init_ray
 
 __all__ = ["ENGINES", "SweepError", "grid", "run_task", "run_sweep", "save_rows", "format_table"]
 
@@ -37,7 +38,7 @@ ENGINES = ("serial", "ray")
 
 
 class SweepError(RunError):
-    """Ray could not be reached, or a task failed on it."""
+    """A task failed on Ray (a cluster that cannot be reached is a :class:`~dkrc_lib.workers.EngineError`)."""
 
 
 def grid(name: str, values: dict[str, list], profile: str = "paper") -> list[dict]:
@@ -166,16 +167,8 @@ def run_sweep(name: str, profile: str, seeds, values: dict[str, list] | None = N
     import ray
 
     started_here = not ray.is_initialized()
-    if started_here and address is not None:
-        _check_reachable(address)
     if started_here:
-        try:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                     configure_logging=False, runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
-        except Exception as err:  # Ray raises many kinds (connection, authentication, ...)
-            where = f"the Ray cluster at {address}" if address else "Ray (RAY_ADDRESS or a local instance)"
-            raise SweepError(f"could not start or reach {where}: {type(err).__name__}: "
-                             f"{str(err).splitlines()[0] if str(err) else ''}") from None
+        init_ray(address)
     try:
         remote = ray.remote(num_cpus=1)(run_task)
         pending = {remote.remote(name, prof.name, seed, settings, episodes, blobs): i
@@ -194,20 +187,6 @@ def run_sweep(name: str, profile: str, seeds, values: dict[str, list] | None = N
         if started_here:
             ray.shutdown()
     return rows  # type: ignore[return-value]
-
-
-def _check_reachable(address: str, timeout: float = 5.0) -> None:
-    """Refuse quickly an address where nothing listens (Ray itself retries for minutes)."""
-    import socket
-
-    host, sep, port = address.rpartition(":")
-    if not sep or not port.isdigit():
-        raise SweepError(f"a Ray address is HOST:PORT, got {address!r}")
-    try:
-        with socket.create_connection((host.strip("[]") or "127.0.0.1", int(port)), timeout=timeout):
-            pass
-    except OSError as err:
-        raise SweepError(f"could not reach the Ray cluster at {address}: nothing answers there ({err})") from None
 
 
 def save_rows(rows: list[dict], profile: str) -> Path:

@@ -99,10 +99,15 @@ def test_run_passes_the_checked_options_on(monkeypatch, capsys, tmp_path):
                        str(tmp_path), "-p", "n_checks=5")
     assert code == 0
     assert calls == [((["euler_lagrange"], "quick", str(tmp_path)),
-                      {"seed": 2, "extra": {"n_checks": 5}, "force": False})]
+                      {"seed": 2, "extra": {"n_checks": 5}, "force": False, "engine": None, "address": None})]
     calls.clear()
     assert _main(capsys, "run", "report", "--profile", "quick", "--book-dir", str(tmp_path), "--force")[0] == 0
     assert calls[0][1]["force"] is True
+    calls.clear()
+    assert _main(capsys, "run", "report", "--engine", "ray", "--address", "10.0.0.5:6379")[0] == 0
+    assert (calls[0][1]["engine"], calls[0][1]["address"]) == ("ray", "10.0.0.5:6379")
+    code, _, err = _main(capsys, "run", "report", "--engine", "cluster")
+    assert code == 2 and "invalid choice: 'cluster'" in err
 
 
 def test_chapters_lists_the_chapters(capsys):

@@ -239,3 +239,27 @@ def test_a_terminal_cost_on_the_outputs_and_a_linear_input_cost_enter_the_plan()
         m.solve_ltv(z0, As, Bs, cs, linear=np.zeros(H))
     with pytest.raises(ValueError, match="a time-varying cost needs a time-varying model"):
         m.solve_ltv(z0, None, None, None, linear=np.zeros((H, 1)))
+
+
+def test_a_game_does_not_depend_on_the_games_before_it_and_a_copy_plays_it_alike():
+    import pickle
+
+    A, B = _double_integrator()
+    starts = ([10.0, 0.0], [3.0, -4.0], [0.2, 0.1])  # the bounds bind, then do not
+
+    def game(controller, z0, steps=12):
+        controller.reset()
+        z, us = np.array(z0), []
+        for _ in range(steps):
+            us.append(controller.solve(z))
+            z = A @ z + B[:, 0] * us[-1]
+        return us
+
+    played = mpc.MPC(A, B, np.eye(2), np.eye(2), 0.001, horizon=15, umax=2.0)
+    for z0 in starts:
+        game(played, z0)
+    assert played.qp_solves > 0  # its solver has solved: it warm-starts from its own duals
+    copy = pickle.loads(pickle.dumps(played))  # the solver does not pickle: set up anew
+    for z0 in starts[::-1]:
+        fresh = mpc.MPC(A, B, np.eye(2), np.eye(2), 0.001, horizon=15, umax=2.0)
+        assert game(played, z0) == game(fresh, z0) == game(copy, z0)

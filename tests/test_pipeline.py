@@ -333,3 +333,12 @@ def test_the_read_log_lists_the_modules_a_chapter_imported_apart_from_its_files(
     assert "dkrc_lib.reads" in modules and all(m in sys.modules for m in modules)
     assert all(m == "dkrc_lib" or m.startswith("dkrc_lib.") for m in modules)
     assert reads.reads_of(log) == [str((tmp_path / "kept.json").resolve())]
+
+
+def test_a_bad_engine_or_an_address_without_ray_is_refused_before_any_chapter(tmp_path):
+    with pytest.raises(ValueError, match="unknown engine 'cluster'"):
+        pipeline.run_chapters(["01_euler_lagrange"], "quick", tmp_path / "book", engine="cluster")
+    with pytest.raises(ValueError, match="--address needs --engine ray"):
+        pipeline.run_chapters(["01_euler_lagrange"], "quick", tmp_path / "book", engine="pool",
+                              address="127.0.0.1:1")
+    assert not (tmp_path / "book").exists()

@@ -1,23 +1,17 @@
 """Sweeps: settings refused before any work, and a Ray cluster giving the serial engine's numbers.
 
-The Ray test starts a real local head (``ray start --head``) on a free port with a
-token of its own, runs a tiny sweep against it by ``--address`` and stops the head
-afterwards, also when the test fails.
+The Ray test runs a tiny sweep by ``--address`` on the real local head of ``conftest.ray_head``.
 """
 
 import json
 import os
-import secrets
-import socket
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
+from conftest import free_port, head_nodes
 from dkrc_lib import sweep, trained
-
-RAY = Path(sys.executable).with_name("ray")
 
 
 
@@ -53,38 +47,10 @@ def test_grid_is_every_combination_checked():
         sweep.grid("el-mpc", {"horizon": []}, "quick")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture
-def ray_head(tmp_path):
-    """A local Ray head on a free port, with an authentication token of its own; stopped afterwards."""
-    token = tmp_path / "ray_token"
-    token.write_text(secrets.token_hex(32))
-    env = {**os.environ, "RAY_AUTH_TOKEN_PATH": str(token)}
-    port = _free_port()
-    start = subprocess.run([str(RAY), "start", "--head", f"--port={port}", "--num-cpus=2",
-                            "--include-dashboard=false", "--disable-usage-stats"],
-                           capture_output=True, text=True, env=env, timeout=300)
-    try:
-        assert start.returncode == 0, start.stdout + start.stderr
-        yield f"127.0.0.1:{port}", env
-    finally:
-        subprocess.run([str(RAY), "stop", "--force"], capture_output=True, env=env, timeout=300)
-
-
 def test_ray_sweep_equals_serial_sweep(ray_head, tmp_path):
     address, env = ray_head
-    nodes = subprocess.run(
-        [sys.executable, "-c", f"import ray; ray.init(address={address!r}, log_to_driver=False); "
-                               "print(' '.join(n['NodeID'] for n in ray.nodes() if n['Alive']))"],
-        capture_output=True, text=True, env=env, timeout=300)
-    assert nodes.returncode == 0, nodes.stderr
-    head_nodes = nodes.stdout.split()
-    assert len(head_nodes) == 1
+    nodes = head_nodes(address, env)
+    assert len(nodes) == 1
 
     args = ["sweep", "dkrc-faithful-mpc", "--profile", "quick", "--seeds", "0", "1",
             "--set", "lift_dim=4,6", "--episodes", "1", "--json"]
@@ -96,7 +62,7 @@ def test_ray_sweep_equals_serial_sweep(ray_head, tmp_path):
     ray_rows, serial_rows = json.loads(on_ray.stdout), json.loads(serial.stdout)  # stdout is JSON only
 
     assert len(ray_rows) == len(serial_rows) == 4
-    assert {r["node_id"] for r in ray_rows} == {head_nodes[0]}
+    assert {r["node_id"] for r in ray_rows} == {nodes[0]}
     assert {r["node_id"] for r in serial_rows} == {"local"}
     for a, b in zip(ray_rows, serial_rows):
         assert (a["seed"], a["settings"]) == (b["seed"], b["settings"])
@@ -120,7 +86,7 @@ def test_ray_sweep_equals_serial_sweep(ray_head, tmp_path):
 
 def test_unreachable_cluster_is_a_clear_error(tmp_path):
     res = _cli("sweep", "el-mpc", "--profile", "quick", "--seeds", "0", "--episodes", "1", "--engine", "ray",
-               "--address", f"127.0.0.1:{_free_port()}",
+               "--address", f"127.0.0.1:{free_port()}",
                env={**os.environ, "DKRC_DATA_DIR": str(tmp_path), "RAY_AUTH_MODE": "disabled"})
     assert res.returncode == 2
     assert "could not reach the Ray cluster" in res.stderr and "Traceback" not in res.stderr

@@ -50,3 +50,45 @@ def test_bad_arguments_are_refused():
         workers.run(_state, [], workers=0)
     with pytest.raises(ValueError, match="unknown start method 'thread'"):
         workers.run(_state, [], start="thread")
+
+
+def test_the_engine_comes_from_the_environment_and_bad_values_are_refused(monkeypatch):
+    monkeypatch.setenv(workers.ENGINE_ENV, "serial")
+    assert {r[1] for r in workers.run(_square_with_pid, [1, 2, 3], workers=2)} == {os.getpid()}
+    monkeypatch.setenv(workers.ENGINE_ENV, "cluster")
+    with pytest.raises(workers.EngineError, match="unknown engine 'cluster'"):
+        workers.run(_state, [])
+    monkeypatch.setenv(workers.ENGINE_ENV, "pool")
+    monkeypatch.setenv(workers.ADDRESS_ENV, "127.0.0.1:6379")
+    with pytest.raises(workers.EngineError, match=r"needs \$DKRC_ENGINE=ray"):
+        workers.run(_state, [])
+
+
+def test_each_task_is_logged_with_where_it_ran(monkeypatch, tmp_path):
+    import json
+
+    log = tmp_path / "tasks.jsonl"
+    monkeypatch.setenv(workers.TASK_LOG_ENV, str(log))
+    workers.run(_square_with_pid, [1, 2, 3], workers=2)
+    rows = [json.loads(line) for line in log.read_text().splitlines()]
+    assert [r["item"] for r in rows] == [0, 1, 2] and {r["node"] for r in rows} == {"local"}
+    assert rows[0]["fn"].endswith("_square_with_pid")
+
+
+def test_the_snapshot_holds_the_generated_folders_and_its_key_follows_their_files(tmp_path):
+    import io
+    import tarfile
+
+    (tmp_path / "artifacts" / "quick").mkdir(parents=True)
+    (tmp_path / "results" / "quick").mkdir(parents=True)
+    (tmp_path / "paper").mkdir()
+    (tmp_path / "artifacts" / "quick" / "m.safetensors").write_bytes(b"weights")
+    (tmp_path / "results" / "quick" / "r.json").write_text("{}")
+    (tmp_path / "paper" / "values.json").write_text("{}")  # committed: not sent
+    key, blob = workers.snapshot(tmp_path)
+    with tarfile.open(fileobj=io.BytesIO(blob)) as tar:
+        assert sorted(tar.getnames()) == ["artifacts/quick/m.safetensors", "results/quick/r.json"]
+        assert tar.extractfile("artifacts/quick/m.safetensors").read() == b"weights"
+    assert workers.snapshot(tmp_path)[0] == key
+    (tmp_path / "results" / "quick" / "r.json").write_text('{"a": 1}')
+    assert workers.snapshot(tmp_path)[0] != key

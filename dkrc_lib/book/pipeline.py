@@ -18,6 +18,7 @@ strict Jupyter Book build whose warnings are reported as :class:`BuildFailed`.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -30,6 +31,7 @@ import time
 from pathlib import Path
 
 from ..artifacts import ArtifactError, read_json, write_json
+from ..config import check_choice
 from ..reads import READS_ENV, modules_of, reads_of
 from .inputs import fingerprint
 from .parameters import Parameter, check_parameters, read_parameters
@@ -319,10 +321,12 @@ def _git(*args: str) -> str | None:
 
 
 def run_record(parameters: dict, seconds: float) -> dict:
-    """How a chapter ran: its profile and seed, wall time, library version, git commit, date (UTC)."""
+    """How a chapter ran: its profile and seed, wall time, engine, library version, git commit, date (UTC)."""
     import datetime as dt
 
     from .. import __version__
+
+    from ..workers import engine
 
     commit = _git("rev-parse", "--short=10", "HEAD")
     if commit and _git("status", "--porcelain", "--untracked-files=no", "--", "dkrc_lib", "notebooks", "data/paper"):
@@ -332,6 +336,7 @@ def run_record(parameters: dict, seconds: float) -> dict:
         "seed": parameters.get("seed"),
         "parameters": json.loads(json.dumps(parameters, default=str)),
         "seconds": round(seconds, 1),
+        "engine": engine()[0],
         "library_version": __version__,
         "commit": commit or "unknown",
         "finished": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
@@ -381,6 +386,33 @@ def read_timings(profile: str, stems: list[str]) -> dict[str, float | None]:
     return out
 
 
+@contextlib.contextmanager
+def _engine(engine: str | None, address: str | None):
+    """Within the block, the chapters' kernels inherit ``$DKRC_ENGINE`` and ``$DKRC_RAY_ADDRESS``
+    (:mod:`dkrc_lib.workers`) set to ``engine`` and ``address`` (None: as they are). Everything is
+    checked first, and a cluster's address is tried."""
+    from .. import workers
+
+    if engine is not None:
+        check_choice("engine", engine, workers.ENGINES)
+    if address is not None and (engine or workers.engine()[0]) != "ray":
+        raise ValueError("--address needs --engine ray")
+    wanted = {k: v for k, v in ((workers.ENGINE_ENV, engine), (workers.ADDRESS_ENV, address)) if v is not None}
+    before = {k: os.environ.get(k) for k in wanted}
+    os.environ.update(wanted)
+    try:
+        name, address = workers.engine()  # also an engine set from outside is checked
+        if address is not None:
+            workers.check_reachable(address)
+        yield
+    finally:
+        for k, v in before.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def run_chapters(
     names: list[str] | None,
     profile: str,
@@ -389,10 +421,14 @@ def run_chapters(
     extra: dict | None = None,
     echo=print,
     force: bool = False,
+    engine: str | None = None,
+    address: str | None = None,
 ) -> dict[str, float]:
     """Execute chapters in book order; returns the wall times (seconds) of those executed.
 
     ``seed`` is the training seed a chapter shows in detail (default: the profile's first seed).
+    ``engine`` and ``address`` choose where the chapters' trainings and games run
+    (:mod:`dkrc_lib.workers`; None: ``$DKRC_ENGINE``, by default the local worker pool).
 
     Everything is checked (profile, chapter names, parameters) before the first
     chapter runs. A chapter whose inputs are unchanged since its last successful run
@@ -404,8 +440,17 @@ def run_chapters(
     seed = prof.first_seed if seed is None else seed
     stems = resolve_chapters(names)
     plan = plan_parameters(stems, profile, seed, extra)
-    book_dir = prepare_book_dir(book_dir)
     durations = {}
+    with _engine(engine, address):
+        book_dir = prepare_book_dir(book_dir)
+        _run_all(stems, plan, profile, book_dir, echo, force, durations)
+    if durations:
+        echo("time per chapter: " + ", ".join(f"{s} {t:.0f} s" for s, t in durations.items())
+             + f"; {sum(durations.values()):.0f} s in all", flush=True)
+    return durations
+
+
+def _run_all(stems, plan, profile, book_dir, echo, force, durations) -> None:
     for i, stem in enumerate(stems, 1):
         if not force and is_up_to_date(stem, plan[stem], book_dir):
             echo(f"[{i}/{len(stems)}] {stem}: inputs unchanged since its last run, not executed again", flush=True)
@@ -416,17 +461,13 @@ def run_chapters(
         durations[stem] = time.perf_counter() - start
         write_json(_timing_path(profile, stem), {"chapter": stem, "seconds": round(durations[stem], 1)})
         echo(f"[{i}/{len(stems)}] {stem} done in {durations[stem]:.1f} s", flush=True)
-    if durations:
-        echo("time per chapter: " + ", ".join(f"{s} {t:.0f} s" for s, t in durations.items())
-             + f"; {sum(durations.values()):.0f} s in all", flush=True)
-    return durations
 
 
 def write_status_page(book_dir: str | os.PathLike = BOOK_DIR) -> Path:
     """Write the execution-status page (``<book>/status.md``) from the chapters' stamps:
     for each chapter, how its published page was made. Returns the page."""
     book_dir = Path(book_dir)
-    head = ["chapter", "profile", "seed", "other parameters", "wall time (s)", "dkrc_lib", "git commit",
+    head = ["chapter", "profile", "seed", "other parameters", "wall time (s)", "engine", "dkrc_lib", "git commit",
             "finished (UTC)"]
     lines = [
         "(status)=",
@@ -451,6 +492,7 @@ def write_status_page(book_dir: str | os.PathLike = BOOK_DIR) -> Path:
             run.get("seed", "unknown"),
             ", ".join(f"`{k}={v}`" for k, v in others.items()) or "none",
             f"{run['seconds']:.1f}" if isinstance(run.get("seconds"), (int, float)) else "unknown",
+            run.get("engine", "unknown"),
             run.get("library_version", "unknown"),
             f"`{run['commit']}`" if run.get("commit") else "unknown",
             str(run.get("finished", "unknown")).replace("T", " ").replace("+00:00", "")[:16],

@@ -141,21 +141,13 @@ class MPC:
         # the LTI QP: G is constant and f = F z0 is linear in z0
         self._G_lti, self._F_lti, self._X_lti = self._condense(np.eye(n), *self._lti)
         if self.backend == "osqp":
-            import osqp
             from scipy import sparse
 
             pattern = sparse.triu(np.ones((Hm, Hm)), format="csc")
             self._rows, self._cols = pattern.nonzero()
             order = np.lexsort((self._rows, self._cols))  # CSC order: by column, then row
             self._rows, self._cols = self._rows[order], self._cols[order]
-            self._osqp = osqp.OSQP()
-            self._osqp.setup(sparse.csc_matrix((2 * self._G_lti[self._rows, self._cols], (self._rows, self._cols)),
-                                               shape=(Hm, Hm)),
-                             np.zeros(Hm), sparse.identity(Hm, format="csc"), -self._bound, self._bound,
-                             verbose=False, polishing=True, polish_refine_iter=5, eps_abs=1e-4, eps_rel=1e-4,
-                             max_iter=20_000)
-            self._status_ok = (osqp.SolverStatus.OSQP_SOLVED,)
-            self._loaded_lti = True
+            self._osqp = None  # set up by reset()
         else:
             import cvxpy as cp
 
@@ -168,8 +160,41 @@ class MPC:
                 raise RuntimeError("the MPC problem is not DPP")
         self.reset()
 
+    def _setup_osqp(self) -> None:
+        """A new OSQP solver of the LTI QP (its sparsity pattern: the dense upper triangle)."""
+        import osqp
+        from scipy import sparse
+
+        Hm = self.horizon * self.m
+        self._osqp = osqp.OSQP()
+        self._osqp.setup(sparse.csc_matrix((2 * self._G_lti[self._rows, self._cols], (self._rows, self._cols)),
+                                           shape=(Hm, Hm)),
+                         np.zeros(Hm), sparse.identity(Hm, format="csc"), -self._bound, self._bound,
+                         verbose=False, polishing=True, polish_refine_iter=5, eps_abs=1e-4, eps_rel=1e-4,
+                         max_iter=20_000)
+        self._status_ok = (osqp.SolverStatus.OSQP_SOLVED,)
+        self._loaded_lti = True
+
+    def __getstate__(self) -> dict:
+        """The MPC without its OSQP solver, which does not pickle: the copy (:meth:`__setstate__`)
+        is the MPC as its next :meth:`reset` leaves it, and every game starts with one, so a copy
+        sent to another process (a Ray task) plays each game as the original would."""
+        state = self.__dict__.copy()
+        state.pop("_status_ok", None)
+        state["_osqp"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        if self.backend == "osqp":
+            self._setup_osqp()
+
     def reset(self):
-        """Forget the previous plan (start of a game) and the statistics."""
+        """Forget the previous plan (start of a game) and the statistics; a new OSQP solver, so that
+        a game does not depend on the games played before it (the solver keeps its duals and
+        step size from one solve to the next)."""
+        if self.backend == "osqp":
+            self._setup_osqp()
         self.plan_z: np.ndarray | None = None
         self.plan_u: np.ndarray | None = None
         self.fallbacks = 0
