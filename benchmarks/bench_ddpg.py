@@ -8,7 +8,10 @@ wall time per update step. With ``--slow`` it also times the same run with subno
 kept (``torch.set_flush_denormal(False)`` after ``use_fast_cpu``), the setting before the
 book flushed them. One run of ``--steps 4000 --slow`` on the 2-core development machine:
 pendulum 5.4 ms per update step flushed and 6.5 ms kept; lander 4.8 and 7.3 ms (before fused
-Adam, the pendulum's step took 7.3 ms).
+Adam, the pendulum's step took 7.3 ms). Two runs each of ``--steps 4000`` on 2026-12-17, before
+and after the update ran on the networks' own tensors with torch's functional Adam (the same
+numbers): pendulum 4.06 and 4.11 ms before, 3.31 and 3.56 after; lander 4.00 and 3.87 before,
+3.29 and 3.58 after.
 """
 
 from __future__ import annotations

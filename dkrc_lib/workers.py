@@ -12,8 +12,9 @@ chosen by ``$DKRC_ENGINE`` (``python -m dkrc_lib run --engine``, ``make book ENG
 * ``"ray"``: one Ray task of one CPU per item, on a local Ray instance or on the cluster at
   ``$DKRC_RAY_ADDRESS`` (``--address``; else ``$RAY_ADDRESS``). The nodes share no filesystem
   with the driver: the driver's generated data (``artifacts/`` and ``results/``) travel once per
-  call as one object (:func:`snapshot`), each node unpacks it once, and each task works in a data
-  folder of its own (:func:`~dkrc_lib.paths.data_root`) linked to that copy. A task returns its
+  call as one object (:func:`snapshot`), each node unpacks it once (into its temporary folder,
+  keeping the copies used in the last ten minutes), and each task works in a data folder of its
+  own (:func:`~dkrc_lib.paths.data_root`) linked to that copy. A task returns its
   result, the files it wrote (the driver writes them, atomically, where a serial run would have)
   and the files it read (the driver notes them in the chapter's read log, so that the chapter's
   key is a serial run's, :mod:`dkrc_lib.reads`). The items and ``fn`` are pickled (cloudpickle):
@@ -37,6 +38,7 @@ import shutil
 import sys
 import tarfile
 import tempfile
+import time
 from pathlib import Path
 from typing import Callable, Sequence
 
@@ -59,7 +61,8 @@ _GENERATED = ("artifacts", "results")
 _ITEMS: tuple = (None, ())
 """In a worker process only: the pool's function and items, set by the worker's initializer."""
 _IN_TASK = False
-"""Whether this process is a worker of the pool (its own calls of :func:`run` are serial)."""
+"""Whether this process runs a task now (a worker of the pool, or a serial run's item): its own
+calls of :func:`run` are serial."""
 _CONNECTED = False
 """Whether this module connected this process to Ray (it is then the driver of the "ray" engine)."""
 _SNAPSHOT: dict = {}
@@ -107,6 +110,16 @@ def _inside_a_task() -> bool:
     return _IN_TASK or (ray is not None and ray.is_initialized() and not _CONNECTED)
 
 
+def _serially(fn: Callable, items: list) -> list:
+    """The items' work in this process, each as a task (its own calls of :func:`run` run in it)."""
+    global _IN_TASK
+    _IN_TASK = True
+    try:
+        return [fn(item) for item in items]
+    finally:
+        _IN_TASK = False
+
+
 def _log_tasks(fn: Callable, nodes: list[str]) -> None:
     log = os.environ.get(TASK_LOG_ENV)
     if not log:
@@ -144,7 +157,7 @@ def run(fn: Callable, items: Sequence, workers: int = 2, start: str = "fork") ->
     if name == "ray":
         return _run_on_ray(fn, items, address)
     if name == "serial" or workers <= 1 or len(items) <= 1:
-        out = [fn(item) for item in items]
+        out = _serially(fn, items)
     else:
         with cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=mp.get_context(start),
                                     initializer=_start_worker, initargs=(fn, items)) as pool:
@@ -242,22 +255,32 @@ def _stamp(path: Path) -> tuple[int, int, int]:
     return st.st_ino, st.st_mtime_ns, st.st_size
 
 
-def _node_copy(key: str, holder: list) -> Path:
-    """This node's unpacked copy of the snapshot ``key`` (unpacked by the first task that needs it)."""
+def _node_copy(key: str, holder: list, keep_seconds: float = 600.0) -> Path:
+    """This node's unpacked copy of the snapshot ``key`` (unpacked by the first task that needs it).
+
+    Each task marks the copy it uses; a node keeps the copies used in the last ``keep_seconds``
+    and removes the others when it unpacks a new one (a driver's next call has new data)."""
     import ray
 
     base = Path(tempfile.gettempdir()) / "dkrc-snapshots"
     target = base / key
-    if target.is_dir():
-        return target
-    base.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=base))
-    with tarfile.open(fileobj=io.BytesIO(ray.get(holder[0])), mode="r") as tar:
-        tar.extractall(tmp, filter="data")
-    try:
-        os.rename(tmp, target)  # atomic: another task of this node may have unpacked it meanwhile
-    except OSError:
-        shutil.rmtree(tmp, ignore_errors=True)
+    if not target.is_dir():
+        base.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{key}-", dir=base))
+        with tarfile.open(fileobj=io.BytesIO(ray.get(holder[0])), mode="r") as tar:
+            tar.extractall(tmp, filter="data")
+        try:
+            os.rename(tmp, target)  # atomic: another task of this node may have unpacked it meanwhile
+        except OSError:
+            shutil.rmtree(tmp, ignore_errors=True)
+        cutoff = time.time() - keep_seconds
+        for old in base.iterdir():
+            try:
+                if old.name != key and not old.name.startswith(".") and old.stat().st_mtime < cutoff:
+                    shutil.rmtree(old, ignore_errors=True)
+            except FileNotFoundError:  # another task removed it
+                pass
+    os.utime(target)  # in use
     return target
 
 

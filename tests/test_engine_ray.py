@@ -1,9 +1,10 @@
 """A chapter on a Ray cluster (dkrc_lib.workers' "ray" engine): it trains and plays there, and its
-models, choices, ledger and key equal those of the local worker pool's run.
+models, choices, ledger and key equal those of a serial run (the pool's equal the serial run's:
+``tests/test_workers.py``).
 
 Chapter 8 in the quick profile trains every kind of model the book has (bilinear and linear lifts,
 the paper's DDPG, SB3's PPO), chooses among candidates and plays games, all through
-:func:`dkrc_lib.workers.run`. It runs twice, each time from an empty data folder: on the pool, and
+:func:`dkrc_lib.workers.run`. It runs twice, each time from an empty data folder: serially, and
 on the real local head of ``conftest.ray_head`` by ``--address``, whose tasks share no folder with
 the driver (each works in one of its own and sends its files back).
 """
@@ -21,9 +22,9 @@ CHAPTER = "08_lunar_lander"
 def _run(tmp_path: Path, engine: str, env: dict, address: str | None = None) -> Path:
     data = tmp_path / engine / "data"
     args = [sys.executable, "-m", "dkrc_lib", "run", CHAPTER, "--profile", "quick",
-            "--book-dir", str(tmp_path / engine / "book")]
+            "--book-dir", str(tmp_path / engine / "book"), "--engine", engine]
     if address:
-        args += ["--engine", "ray", "--address", address]
+        args += ["--address", address]
     res = subprocess.run(args, capture_output=True, text=True, timeout=900,
                          env={**env, "DKRC_DATA_DIR": str(data), "DKRC_TASK_LOG": str(tmp_path / engine / "tasks")})
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-4000:]
@@ -39,35 +40,35 @@ def _timeless(obj):
     return obj
 
 
-def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_the_pool_does(ray_head, tmp_path):
+def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_a_serial_run_does(ray_head, tmp_path):
     address, env = ray_head
     (node,) = head_nodes(address, env)
-    pool, ray = _run(tmp_path, "pool", env), _run(tmp_path, "ray", env, address)
+    serial, ray = _run(tmp_path, "serial", env), _run(tmp_path, "ray", env, address)
 
-    # the work ran as Ray tasks on the head's node (and on the pool, locally)
-    tasks = {run: [json.loads(line) for line in (run / "tasks").read_text().splitlines()] for run in (pool, ray)}
-    assert len(tasks[ray]) == len(tasks[pool]) >= 10
-    assert {t["node"] for t in tasks[ray]} == {node} and {t["node"] for t in tasks[pool]} == {"local"}
+    # the Ray run's tasks ran on the head's node, the serial run's in its own process
+    tasks = {run: [json.loads(line) for line in (run / "tasks").read_text().splitlines()] for run in (serial, ray)}
+    assert len(tasks[ray]) == len(tasks[serial]) >= 10
+    assert {t["node"] for t in tasks[ray]} == {node} and {t["node"] for t in tasks[serial]} == {"local"}
     assert any(t["fn"].endswith("evaluate_task") for t in tasks[ray])  # the chapter's trainings and games
 
-    # the driver holds the models the tasks trained, the same bytes as the pool's
-    art = {run: run / "data" / "artifacts" / "quick" for run in (pool, ray)}
-    models = sorted(p.name for p in art[pool].glob("*.safetensors"))
+    # the driver holds the models the tasks trained, the same bytes as the serial run's
+    art = {run: run / "data" / "artifacts" / "quick" for run in (serial, ray)}
+    models = sorted(p.name for p in art[serial].glob("*.safetensors"))
     assert len(models) >= 5 and sorted(p.name for p in art[ray].glob("*.safetensors")) == models
     for name in models:
-        assert (art[ray] / name).read_bytes() == (art[pool] / name).read_bytes(), name
-    records = sorted(p.name for p in art[pool].glob("*.json"))  # model records and choices
+        assert (art[ray] / name).read_bytes() == (art[serial] / name).read_bytes(), name
+    records = sorted(p.name for p in art[serial].glob("*.json"))  # model records and choices
     assert sorted(p.name for p in art[ray].glob("*.json")) == records
     for name in records:
         assert _timeless(json.loads((art[ray] / name).read_text())) == \
-            _timeless(json.loads((art[pool] / name).read_text())), name
+            _timeless(json.loads((art[serial] / name).read_text())), name
 
     # the same verdicts on the same intervals
     def ledger(run):
         rows = json.loads((run / "data" / "results" / "quick" / "ledger" / f"{CHAPTER}.json").read_text())["rows"]
         return [(r["claim_id"], r["method"], r["verdict"], r["parts"], r["intervals"]) for r in rows]
 
-    assert ledger(ray) == ledger(pool) and ledger(pool)
+    assert ledger(ray) == ledger(serial) and ledger(serial)
 
     # the chapter's key: the files it read (the driver notes the tasks' reads), the models' bytes among them
     def reads(run):
@@ -75,4 +76,4 @@ def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_the_pool_does(ray_
         files = {str(Path(p).relative_to((run / "data").resolve())): h for p, h in stamp.pop("reads").items()}
         return stamp, sorted(files), {p: h for p, h in files.items() if p.endswith(".safetensors")}
 
-    assert reads(ray) == reads(pool) and len(reads(pool)[2]) >= 5
+    assert reads(ray) == reads(serial) and len(reads(serial)[2]) >= 5

@@ -92,3 +92,18 @@ def test_the_snapshot_holds_the_generated_folders_and_its_key_follows_their_file
     assert workers.snapshot(tmp_path)[0] == key
     (tmp_path / "results" / "quick" / "r.json").write_text('{"a": 1}')
     assert workers.snapshot(tmp_path)[0] != key
+
+
+def _nested(x):
+    return workers.run(_square_with_pid, [x, x + 1], workers=2)
+
+
+@pytest.mark.parametrize("engine", ["serial", "pool"])
+def test_a_tasks_own_calls_run_in_it_and_only_the_drivers_tasks_are_logged(monkeypatch, tmp_path, engine):
+    log = tmp_path / "tasks.jsonl"
+    monkeypatch.setenv(workers.TASK_LOG_ENV, str(log))
+    monkeypatch.setenv(workers.ENGINE_ENV, engine)
+    out = workers.run(_nested, [1, 5], workers=2)
+    assert [[r[0] for r in o] for o in out] == [[1, 4], [25, 36]]
+    assert all(len({r[1] for r in o}) == 1 for o in out)  # each task's inner items: in its process
+    assert len(log.read_text().splitlines()) == 2
