@@ -229,24 +229,28 @@ def _inventory(root: Path) -> tuple[list[Path], str]:
     return files, hashlib.sha256(json.dumps(stats).encode()).hexdigest()[:16]
 
 
-def snapshot(root: Path) -> tuple[str, bytes]:
-    """The generated data under ``root`` as one uncompressed tar, and its key (:func:`_inventory`)."""
-    files, key = _inventory(root)
+def _tar(root: Path, files: list[Path]) -> bytes:
     buffer = io.BytesIO()
     with tarfile.open(fileobj=buffer, mode="w") as tar:
         for path in files:
             tar.add(path, arcname=str(path.relative_to(root)), recursive=False)
-    return key, buffer.getvalue()
+    return buffer.getvalue()
+
+
+def snapshot(root: Path) -> tuple[str, bytes]:
+    """The generated data under ``root`` as one uncompressed tar, and its key (:func:`_inventory`)."""
+    files, key = _inventory(root)
+    return key, _tar(root, files)
 
 
 def _snapshot_ref(root: Path):
     """The driver's data as a Ray object, put again only when a file changed."""
     import ray
 
-    if _SNAPSHOT.get("key") != _inventory(root)[1]:
-        key, blob = snapshot(root)
+    files, key = _inventory(root)
+    if _SNAPSHOT.get("key") != key:
         _SNAPSHOT.clear()
-        _SNAPSHOT.update(key=key, ref=ray.put(blob))
+        _SNAPSHOT.update(key=key, ref=ray.put(_tar(root, files)))
     return _SNAPSHOT["key"], _SNAPSHOT["ref"]
 
 

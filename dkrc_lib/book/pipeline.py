@@ -401,7 +401,7 @@ def _engine(engine: str | None, address: str | None):
     before = {k: os.environ.get(k) for k in wanted}
     os.environ.update(wanted)
     try:
-        name, address = workers.engine()  # also an engine set from outside is checked
+        address = workers.engine()[1]  # also an engine set from outside is checked
         if address is not None:
             workers.check_reachable(address)
         yield
@@ -440,17 +440,17 @@ def run_chapters(
     seed = prof.first_seed if seed is None else seed
     stems = resolve_chapters(names)
     plan = plan_parameters(stems, profile, seed, extra)
-    durations = {}
     with _engine(engine, address):
-        book_dir = prepare_book_dir(book_dir)
-        _run_all(stems, plan, profile, book_dir, echo, force, durations)
+        durations = _run_all(stems, plan, profile, prepare_book_dir(book_dir), echo, force)
     if durations:
         echo("time per chapter: " + ", ".join(f"{s} {t:.0f} s" for s, t in durations.items())
              + f"; {sum(durations.values()):.0f} s in all", flush=True)
     return durations
 
 
-def _run_all(stems, plan, profile, book_dir, echo, force, durations) -> None:
+def _run_all(stems, plan, profile, book_dir, echo, force) -> dict[str, float]:
+    """Execute the chapters ``stems`` not up to date (all with ``force``); their wall times."""
+    durations = {}
     for i, stem in enumerate(stems, 1):
         if not force and is_up_to_date(stem, plan[stem], book_dir):
             echo(f"[{i}/{len(stems)}] {stem}: inputs unchanged since its last run, not executed again", flush=True)
@@ -461,6 +461,7 @@ def _run_all(stems, plan, profile, book_dir, echo, force, durations) -> None:
         durations[stem] = time.perf_counter() - start
         write_json(_timing_path(profile, stem), {"chapter": stem, "seconds": round(durations[stem], 1)})
         echo(f"[{i}/{len(stems)}] {stem} done in {durations[stem]:.1f} s", flush=True)
+    return durations
 
 
 def write_status_page(book_dir: str | os.PathLike = BOOK_DIR) -> Path:

@@ -197,11 +197,16 @@ def _forward(layers: list, x: torch.Tensor) -> torch.Tensor:
     return x
 
 
+def _critic(layers: list, x: torch.Tensor, u: torch.Tensor) -> torch.Tensor:
+    """Q(x, u) by :func:`_forward`, as :meth:`Critic.forward` computes it."""
+    return _forward(layers, torch.cat([x, u], dim=-1))
+
+
 class _Adam:
     """Adam (fused, as ``torch.optim.Adam(fused=True)``) on given gradients, through torch's
     functional :func:`torch.optim.adam.adam`: the same kernels and state as the optimizer class
     without its per-step bookkeeping (hooks, state lookup, profiling): the same numbers
-    (``tests/test_ddpg.py``), an update about a fifth faster with :func:`_forward`
+    (``tests/test_ddpg.py``), an update about 15% faster with :func:`_forward`
     (``benchmarks/bench_ddpg.py``)."""
 
     def __init__(self, params: list, lr: float):
@@ -295,16 +300,16 @@ def train_ddpg(cfg: DDPGConfig, seed: int = 0, progress: bool = False) -> ActorP
                 x, u, rr, x1 = buffer.sample(cfg.batch_size, rng)
             # critic: e_t = r_t + gamma Q'(x_{t+1}, mu'(x_{t+1})) - Q(x_t, u_t)   (eq. error_loss)
             with torch.no_grad():
-                q1 = _forward(q_t, torch.cat([x1, _forward(mu_t, x1)], dim=-1))
+                q1 = _critic(q_t, x1, _forward(mu_t, x1))
                 if lander:  # no bootstrap through the end of a game
                     target = rr + cfg.gamma * (1.0 - done) * q1
                 else:
                     target = rr + cfg.gamma * q1
-            critic_loss = ((target - _forward(q, torch.cat([x, u], dim=-1))) ** 2).mean()
+            critic_loss = ((target - _critic(q, x, u)) ** 2).mean()
             opt_c.step(torch.autograd.grad(critic_loss, critic_p))
             # actor: ascend Q(x, mu(x)), the deterministic policy gradient   (eqs. DDPG_grad, policy);
             # only the actor's gradients are asked for: the critic's are not computed
-            actor_loss = -_forward(q, torch.cat([x, _forward(mu, x)], dim=-1)).mean()
+            actor_loss = -_critic(q, x, _forward(mu, x)).mean()
             opt_a.step(torch.autograd.grad(actor_loss, actor_p))
             # targets: theta' <- tau theta + (1 - tau) theta'   (eq. target_nn)
             _soft_update(critic_tp, critic_p, cfg.tau)
