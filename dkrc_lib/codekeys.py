@@ -6,7 +6,9 @@ so that editing prose changes no key. :meth:`CodeBase.closure` follows a module'
 module covers all of the package's code it can run. The trained models are keyed by their
 trainer's closure (:mod:`dkrc_lib.trained`), the evaluation cache by the controller's
 (:mod:`dkrc_lib.comparison`), a chapter by the modules its kernel imported
-(:mod:`dkrc_lib.book.inputs`).
+(:mod:`dkrc_lib.book.inputs`). The library's keys also hash the numeric paths in force
+(:func:`dkrc_lib.numerics.state`): a model trained on the host's own paths is never taken for
+one trained on the pinned ones.
 """
 
 from __future__ import annotations
@@ -38,8 +40,9 @@ def _strip_prose(tree: ast.AST) -> ast.AST:
 class CodeBase:
     """The modules of one package on disk (default: this library), their keys and their imports."""
 
-    def __init__(self, root: str | Path = LIBRARY):
+    def __init__(self, root: str | Path = LIBRARY, salt: str = ""):
         self.root = Path(root).resolve()
+        self.salt = salt
         self.package = self.root.name
         self._parsed: dict = {}
 
@@ -126,8 +129,8 @@ class CodeBase:
         return sorted(seen)
 
     def key(self, modules) -> str:
-        """Key of the code that ``modules`` can run: their closure's syntax trees."""
-        h = hashlib.sha256()
+        """Key of the code that ``modules`` can run: their closure's syntax trees (and the salt)."""
+        h = hashlib.sha256(self.salt.encode())
         for name in self.closure(modules):
             h.update(f"{name}={self.source_key(name)}\n".encode())
         return h.hexdigest()[:16]
@@ -135,8 +138,11 @@ class CodeBase:
 
 @lru_cache(maxsize=1)
 def library() -> CodeBase:
-    """This library as a :class:`CodeBase` (one per process; it re-reads a file whose time stamp changed)."""
-    return CodeBase(LIBRARY)
+    """This library as a :class:`CodeBase` salted with the numeric paths in force (one per process;
+    it re-reads a file whose time stamp changed)."""
+    from .numerics import state
+
+    return CodeBase(LIBRARY, salt=state())
 
 
 @lru_cache(maxsize=1)

@@ -1,11 +1,18 @@
 """Shared fixtures: fixed seeds for every test, a private data folder, a tiny run profile, a Ray head."""
 
+import dkrc_lib  # noqa: F401  (first: it pins the numeric libraries' paths before they load)
+
+import contextlib
 import os
 import random
 import secrets
+import shutil
+import signal
 import socket
 import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -58,23 +65,72 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture(scope="session")
-def ray_head(tmp_path_factory):
-    """A local Ray head (``ray start --head``) on a free port with an authentication token of its own,
-    for the whole session (its start costs seconds); stopped afterwards, also when a test fails.
-    Yields its address and the environment that reaches it."""
-    token = tmp_path_factory.mktemp("ray") / "ray_token"
+def own_processes(marker: str) -> list[int]:
+    """The processes whose environment holds ``marker`` (this session's token path): the head's
+    processes and its workers, and no other Ray on the machine."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and int(entry.name) != os.getpid():
+            try:
+                if marker.encode() in (entry / "environ").read_bytes():
+                    found.append(int(entry.name))
+            except OSError:  # gone, or not ours to read
+                pass
+    return found
+
+
+def _stop(pids: list[int], sig: int) -> None:
+    for pid in pids:
+        try:
+            os.kill(pid, sig)
+        except ProcessLookupError:
+            pass
+
+
+@contextlib.contextmanager
+def start_ray_head():
+    """A local Ray head (``ray start --head --block``) on a free port, with an authentication token
+    and a temporary folder of its own. On leaving the block, the processes it started, and only
+    those (found by the token's path in their environment), are stopped: another Ray on the machine,
+    a user's own cluster included, keeps running. Yields its address, the environment that reaches
+    it and the token's path."""
+    root = Path(tempfile.mkdtemp(prefix="dkrc-ray-", dir="/tmp"))  # short: Ray's socket paths
+    token = root / "ray_token"
     token.write_text(secrets.token_hex(32))
     env = {**os.environ, "RAY_AUTH_TOKEN_PATH": str(token)}
     port = free_port()
-    start = subprocess.run([str(RAY), "start", "--head", f"--port={port}", "--num-cpus=2",
-                            "--include-dashboard=false", "--disable-usage-stats"],
-                           capture_output=True, text=True, env=env, timeout=300)
+    log = open(root / "head.log", "w")
+    head = subprocess.Popen([str(RAY), "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
+                             "--include-dashboard=false", "--disable-usage-stats", f"--temp-dir={root / 'ray'}"],
+                            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
-        assert start.returncode == 0, start.stdout + start.stderr
-        yield f"127.0.0.1:{port}", env
+        deadline = time.monotonic() + 300
+        while True:
+            assert head.poll() is None, (root / "head.log").read_text()[-3000:]
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                assert time.monotonic() < deadline, "the Ray head did not start in 300 s"
+                time.sleep(0.5)
+        yield f"127.0.0.1:{port}", env, str(token)
     finally:
-        subprocess.run([str(RAY), "stop", "--force"], capture_output=True, env=env, timeout=300)
+        _stop(own_processes(str(token)), signal.SIGTERM)
+        deadline = time.monotonic() + 15
+        while own_processes(str(token)) and time.monotonic() < deadline:
+            time.sleep(0.5)
+        _stop(own_processes(str(token)), signal.SIGKILL)
+        head.wait(timeout=60)
+        log.close()
+        shutil.rmtree(root, ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def ray_head():
+    """One Ray head (:func:`start_ray_head`) for the whole session (its start costs seconds), stopped
+    afterwards, also when a test fails. Yields its address and the environment that reaches it."""
+    with start_ray_head() as (address, env, _):
+        yield address, env
 
 
 def head_nodes(address: str, env: dict) -> list[str]:

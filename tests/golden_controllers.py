@@ -2,10 +2,13 @@
 (``tests/test_control_stack.py``); ``python tests/golden_controllers.py`` records the actions.
 
 The models are made without training (networks from a fixed torch seed, matrices from a fixed NumPy
-generator), so the golden actions depend only on the controllers' arithmetic, on this machine type.
+generator), so the golden actions depend only on the controllers' arithmetic, on the pinned numeric paths
+(:mod:`dkrc_lib.numerics`).
 """
 
 from __future__ import annotations
+
+import dkrc_lib  # noqa: F401  (first: it pins the numeric paths before NumPy and torch load)
 
 import json
 from pathlib import Path
