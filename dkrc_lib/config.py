@@ -15,7 +15,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Config", "RunError", "check_int", "check_positive", "check_choice", "check_seed"]
+__all__ = ["Config", "RunError", "SEED_LIMIT", "COUNT_LIMIT", "check_int", "check_count", "check_positive",
+           "check_choice", "check_seed", "machine_memory", "machine_cores"]
+
+SEED_LIMIT = 2**32 - 1
+"""The largest seed: NumPy's, torch's and Gymnasium's seeding all take the seeds below 2^32 alike."""
+COUNT_LIMIT = 10**7
+"""The largest count of anything the library does one by one (steps, transitions, checks): ten
+million of its cheapest items (a DDPG update, about 3 ms) is a day and more of work on one core."""
 
 
 class RunError(RuntimeError):
@@ -40,8 +47,59 @@ def check_int(name: str, value: Any, minimum: int = 1) -> int:
 
 
 def check_seed(seed: Any, name: str = "seed") -> int:
-    """A seed: a non-negative integer."""
-    return check_int(name, seed, minimum=0)
+    """A seed: an integer in [0, :data:`SEED_LIMIT`]."""
+    seed = check_int(name, seed, minimum=0)
+    if seed > SEED_LIMIT:
+        raise ValueError(f"{name} must be at most 2^32 - 1 = {SEED_LIMIT:,} (NumPy's, torch's and Gymnasium's "
+                         f"seeds), got {seed:,}")
+    return seed
+
+
+def machine_memory() -> int:
+    """This machine's physical memory in bytes."""
+    import os
+
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not a POSIX system: assume 8 GiB
+        return 8 * 2**30
+
+
+def machine_cores() -> int:
+    """The cores this process may run on."""
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:,.0f} {unit}"
+        n /= 1024
+    return f"{n:,.0f} PiB"  # pragma: no cover
+
+
+def check_count(name: str, value: Any, minimum: int = 1, maximum: int = COUNT_LIMIT, item_bytes: int = 0) -> int:
+    """A count the user passes (games, steps, seeds, workers...): an integer in [``minimum``,
+    ``maximum``] whose items, ``item_bytes`` each, fit in half of this machine's memory.
+
+    Examples
+    --------
+    >>> check_count("episodes", 100, item_bytes=20_000)
+    100
+    """
+    value = check_int(name, value, minimum)
+    if value > maximum:
+        raise ValueError(f"{name} must be at most {maximum:,}, got {value:,}")
+    room = machine_memory() // 2
+    if item_bytes and value * item_bytes > room:
+        raise ValueError(f"{name} = {value:,} needs about {_size(value * item_bytes)} of memory for its records; "
+                         f"this machine has {_size(2 * room)} (at most {room // item_bytes:,} fit in half of it)")
+    return value
 
 
 def check_positive(name: str, value: Any, allow_zero: bool = False) -> float:

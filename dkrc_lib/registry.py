@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from .config import check_choice, check_int, check_seed
+from .config import COUNT_LIMIT, check_choice, check_count, check_seed
 from .control.policy import READINGS
 from .profiles import SEED_GROUPS, Profile, get_profile
 from .recipes import dkrc_config
@@ -38,6 +38,10 @@ SETTINGS = {
 """The settings a controller can be made with, instead of its profile's defaults."""
 CHOICES = {"reading": READINGS}
 """The settings whose value is one of a few words (the others are integers)."""
+SETTING_MAXIMUM = {"lift_dim": 1024, "transitions": COUNT_LIMIT, "horizon": 1000, "steps": COUNT_LIMIT}
+"""The largest value of each integer setting: a lift of 1,024 dimensions has lifted matrices of 8 MiB
+each and a condensed MPC of 1,000 steps a QP of a million entries per input; ten million transitions
+or steps (:data:`~dkrc_lib.config.COUNT_LIMIT`) are days of work."""
 SYSTEMS = ("pendulum", "lander")
 
 
@@ -183,7 +187,7 @@ def check_settings(name: str, settings: dict | None, profile: str | Profile = "p
         elif key == "candidate":
             settings[key] = check_candidate(prof, value, spec.model)
         else:
-            settings[key] = check_int(key, value)
+            settings[key] = check_count(key, value, maximum=SETTING_MAXIMUM[key])
     model_settings, _ = _split(spec, settings)
     if model_settings:
         model_config(spec.model, prof, 0, model_settings)

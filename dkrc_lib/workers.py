@@ -44,7 +44,7 @@ from typing import Callable, Sequence
 
 from .config import RunError, check_choice, check_int
 
-__all__ = ["ENGINES", "ENGINE_ENV", "ADDRESS_ENV", "TASK_LOG_ENV", "START_METHODS", "EngineError", "engine",
+__all__ = ["ENGINES", "ENGINE_ENV", "ADDRESS_ENV", "TASK_LOG_ENV", "START_METHODS", "RAY_RETRIES", "EngineError", "engine",
            "run", "init_ray", "check_reachable", "snapshot"]
 
 ENGINES = ("pool", "serial", "ray")
@@ -55,6 +55,9 @@ ADDRESS_ENV = "DKRC_RAY_ADDRESS"
 TASK_LOG_ENV = "DKRC_TASK_LOG"
 """Environment variable naming a file to which :func:`run` appends where each task ran."""
 START_METHODS = ("fork", "spawn")
+RAY_RETRIES = 3
+"""How many times the "ray" engine runs a task again whose worker died (a killed process, a lost
+node): each item's work is deterministic, so a task run again returns what it would have."""
 _GENERATED = ("artifacts", "results")
 """The generated folders of the data folder that the ``"ray"`` engine sends to its tasks."""
 
@@ -92,8 +95,11 @@ def engine() -> tuple[str, str | None]:
 
 def _start_worker(fn: Callable, items: Sequence) -> None:
     global _ITEMS, _IN_TASK
+    import signal
+
     from .learn.nets import one_torch_thread
 
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the caller's to handle: it stops the pool
     one_torch_thread()
     _ITEMS, _IN_TASK = (fn, items), True
 
@@ -159,11 +165,26 @@ def run(fn: Callable, items: Sequence, workers: int = 2, start: str = "fork") ->
     if name == "serial" or workers <= 1 or len(items) <= 1:
         out = _serially(fn, items)
     else:
-        with cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=mp.get_context(start),
-                                    initializer=_start_worker, initargs=(fn, items)) as pool:
+        pool = cf.ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=mp.get_context(start),
+                                      initializer=_start_worker, initargs=(fn, items))
+        try:
             out = list(pool.map(_task, range(len(items))))
+        except BaseException:  # Ctrl-C, or an item's error: the other items' work stops too
+            _stop_pool(pool)
+            raise
+        pool.shutdown()
     _log_tasks(fn, ["local"] * len(items))
     return out
+
+
+def _stop_pool(pool) -> None:
+    """Stop a pool's workers now (what they finished is on disk: every write is atomic)."""
+    processes = list(getattr(pool, "_processes", {}).values())  # the executor has no public kill
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        process.kill()
+    for process in processes:
+        process.join(timeout=10)
 
 
 # -- the Ray engine --------------------------------------------------------------------------
@@ -171,7 +192,8 @@ def run(fn: Callable, items: Sequence, workers: int = 2, start: str = "fork") ->
 
 def init_ray(address: str | None) -> None:
     """``ray.init`` on the cluster at ``address`` (else ``$RAY_ADDRESS`` or a local instance), its
-    tasks on one OpenMP thread; an address where nothing listens is refused at once.
+    tasks on one OpenMP thread and on the driver's numeric paths (:func:`dkrc_lib.numerics.environment`);
+    an address where nothing listens is refused at once.
 
     Raises
     ------
@@ -180,11 +202,13 @@ def init_ray(address: str | None) -> None:
     """
     import ray
 
+    from .numerics import environment
+
     if address is not None:
         check_reachable(address)
     try:
         ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False,
-                 runtime_env={"env_vars": {"OMP_NUM_THREADS": "1"}})
+                 runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", **environment()}})
     except Exception as err:  # Ray raises many kinds (connection, authentication, ...)
         where = f"the Ray cluster at {address}" if address else "Ray (RAY_ADDRESS or a local instance)"
         first = str(err).splitlines()[0] if str(err) else ""
@@ -314,30 +338,42 @@ def _ray_task(fn: Callable, item, key: str, holder: list):
 def _run_on_ray(fn: Callable, items: list, address: str | None) -> list:
     import ray
 
-    from .artifacts import atomic_write_bytes
     from .paths import data_dir
-    from .reads import record_read
 
     _connect(address)
     root = data_dir()
     key, ref = _snapshot_ref(root)
-    remote = ray.remote(num_cpus=1)(_ray_task)
+    remote = ray.remote(num_cpus=1, max_retries=RAY_RETRIES)(_ray_task)
     fn_ref = ray.put(fn)
     pending = {remote.remote(fn_ref, item, key, [ref]): i for i, item in enumerate(items)}
     out: list = [None] * len(items)
     nodes: list = [None] * len(items)
+    try:
+        _gather(pending, out, nodes, root)
+    except BaseException:  # Ctrl-C, or a task's error: the other tasks stop too
+        for other in pending:
+            ray.cancel(other, force=True)
+        raise
+    _log_tasks(fn, nodes)
+    return out
+
+
+def _gather(pending: dict, out: list, nodes: list, root: Path) -> None:
+    """Wait for the Ray tasks ``pending`` (object reference -> item index); write the files each
+    returns, note its reads, keep its result and node."""
+    import ray
+
+    from .artifacts import atomic_write_bytes
+    from .reads import record_read
+
     while pending:
         ready, _ = ray.wait(list(pending), num_returns=1)
         i = pending.pop(ready[0])
         try:
             result, written, reads, node = ray.get(ready[0])
         except ray.exceptions.RayTaskError as err:
-            for other in pending:
-                ray.cancel(other)
             raise err.as_instanceof_cause() from None  # the task's own error, as a serial run raises it
         for rel, blob in written.items():
             atomic_write_bytes(root / rel, blob)
         record_read(*(root / rel if not Path(rel).is_absolute() else Path(rel) for rel in reads))
         out[i], nodes[i] = result, node
-    _log_tasks(fn, nodes)
-    return out

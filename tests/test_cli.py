@@ -129,6 +129,41 @@ def test_evaluate_refuses_bad_input(capsys, args, message):
     assert "Traceback" not in err
 
 
+@pytest.mark.parametrize("args, message", [
+    (["evaluate", "dkrc-mpc", "--episodes", "99999999999"], "must be at most 10,000,000, got 99,999,999,999"),
+    (["evaluate", "lander-dkrc-mpc", "--episodes", "9000000"], "--episodes = 9,000,000 needs about"),
+    (["evaluate", "dkrc-mpc", "--train-seed", str(2**40)], "must be at most 2^32 - 1"),
+    (["evaluate", "dkrc-mpc", "--eval-seed", str(2**33)], "must be at most 2^32 - 1"),
+    (["sweep", "ddpg", "--seeds", "0", "--set", "steps=1000000000"], "steps must be at most 10,000,000"),
+    (["sweep", "dkrc-faithful-mpc", "--seeds", "0", "--set", "lift_dim=100000"], "lift_dim must be at most 1,024"),
+    (["sweep", "ddpg", "--seeds", *map(str, range(10_001))], "--seeds (their number) must be at most 10,000"),
+    (["run", "01_euler_lagrange", "-p", "n_checks=10**9"], "must be an integer in [1, inf), got '10**9'"),
+    (["run", "01_euler_lagrange", "-p", "n_checks=1000000000"], "n_checks must be at most 10,000,000"),
+    (["run", "01_euler_lagrange", "--seed", str(2**32)], "must be at most 2^32 - 1"),
+])
+def test_counts_and_seeds_beyond_what_the_machine_holds_are_refused_before_any_work(capsys, data_dir, no_kernel,
+                                                                                   args, message):
+    code, _, err = _main(capsys, *args, "--profile", "quick")
+    assert code == 2 and message in err, err
+    assert "Traceback" not in err
+    assert not (data_dir / "artifacts").exists()  # nothing was trained
+
+
+def test_help_explains_every_option_and_lists_the_controllers_by_system(capsys):
+    from dkrc_lib import registry
+
+    parser = cli.build_parser()
+    for sub in parser._subparsers._group_actions[0].choices.values():
+        for action in sub._actions:
+            assert action.help, f"{sub.prog}: {action.option_strings or action.dest} has no help text"
+    code, out, _ = _main(capsys, "evaluate", "--help")
+    assert code == 0
+    pendulum, lander = out.split("controllers (dkrc_lib.registry):", 1)[1].split("\n  lander:", 1)
+    for block, system in ((pendulum, "pendulum"), (lander, "lander")):
+        listed = [line.split()[0] for line in block.splitlines() if line.startswith("    ")]
+        assert listed == registry.names(system)
+
+
 def test_evaluate_plays_lander_controllers_on_the_lander(capsys):
     code, out, err = _main(capsys, "evaluate", "lander-heuristic", "--episodes", "2", "--profile", "quick",
                            "--json")

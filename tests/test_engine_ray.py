@@ -10,13 +10,36 @@ the driver (each works in one of its own and sends its files back).
 """
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
-from conftest import head_nodes
+from conftest import head_nodes, own_processes, start_ray_head
 
 CHAPTER = "08_lunar_lander"
+
+
+def _kill_one_task(marker: str, stop: threading.Event, killed: list) -> None:
+    """SIGKILL the first Ray worker of the head of ``marker`` (its token's path) that has run one of
+    the engine's tasks for a second, once: Ray must run that task again."""
+    seen: dict[int, float] = {}
+    while not stop.is_set() and not killed:
+        for pid in own_processes(marker):
+            try:
+                title = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")[0]
+            except OSError:
+                continue
+            if title.startswith(b"ray::_ray_task"):
+                first = seen.setdefault(pid, time.monotonic())
+                if time.monotonic() - first > 1.0:
+                    os.kill(pid, signal.SIGKILL)
+                    killed.append(pid)
+                    return
+        time.sleep(0.1)
 
 
 def _run(tmp_path: Path, engine: str, env: dict, address: str | None = None) -> Path:
@@ -41,9 +64,19 @@ def _timeless(obj):
 
 
 def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_a_serial_run_does(ray_head, tmp_path):
+    """... also when one of its tasks' workers is killed while it runs (Ray runs the task again)."""
     address, env = ray_head
     (node,) = head_nodes(address, env)
-    serial, ray = _run(tmp_path, "serial", env), _run(tmp_path, "ray", env, address)
+    serial = _run(tmp_path, "serial", env)
+    stop, killed = threading.Event(), []
+    killer = threading.Thread(target=_kill_one_task, args=(env["RAY_AUTH_TOKEN_PATH"], stop, killed))
+    killer.start()
+    try:
+        ray = _run(tmp_path, "ray", env, address)
+    finally:
+        stop.set()
+        killer.join()
+    assert killed, "no task's worker was killed: the run's tasks were all shorter than a second"
 
     # the Ray run's tasks ran on the head's node, the serial run's in its own process
     tasks = {run: [json.loads(line) for line in (run / "tasks").read_text().splitlines()] for run in (serial, ray)}
@@ -77,3 +110,11 @@ def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_a_serial_run_does(
         return stamp, sorted(files), {p: h for p, h in files.items() if p.endswith(".safetensors")}
 
     assert reads(ray) == reads(serial) and len(reads(serial)[2]) >= 5
+
+
+def test_stopping_a_head_ends_its_own_processes_and_leaves_another_ray_running(ray_head):
+    address, env = ray_head
+    with start_ray_head() as (other, other_env, token):
+        assert head_nodes(other, other_env) and own_processes(token)
+    assert own_processes(token) == []  # the second head's processes are gone
+    assert head_nodes(address, env)  # the session's head, a stand-in for a user's cluster, still answers

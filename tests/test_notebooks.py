@@ -4,7 +4,15 @@ The chapters run in book order into a temporary book folder, with generated data
 in a temporary folder too, so nothing from an earlier build is reused.
 """
 
+import json
+import os
 import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import jupytext
 import pytest
@@ -143,3 +151,86 @@ def test_every_page_reads_right_in_a_real_browser(book):
         pipeline.build_book(book, strict=True)
     assert len(browser.pages(html_dir)) >= len(pipeline.chapters()) + 1
     assert browser.check_book(html_dir, animated=ANIMATED) == {}
+
+
+# -- a build killed at any point, then run again -----------------------------------------------------
+
+KILLED = "05_ddpg"
+"""The chapter killed and run again: it trains models (DDPG and SB3's) and plays evaluation games."""
+
+
+def _start(args: list, data: Path) -> subprocess.Popen:
+    """``python -m dkrc_lib ARGS`` in a process group of its own (its kernel and workers with it)."""
+    return subprocess.Popen([sys.executable, "-m", "dkrc_lib", *args], cwd=pipeline.REPO_ROOT,
+                            env={**os.environ, "DKRC_DATA_DIR": str(data)}, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def _kill_when(proc: subprocess.Popen, ready, timeout: float = 600) -> None:
+    """SIGKILL ``proc``'s whole group (the command, its kernel, its workers) once ``ready()`` holds."""
+    deadline = time.monotonic() + timeout
+    while not ready():
+        assert proc.poll() is None, f"the run ended before the kill point: {proc.stderr.read()[-2000:]}"
+        assert time.monotonic() < deadline, "the kill point was never reached"
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+
+
+def _files(root: Path, pattern: str) -> list[Path]:
+    return sorted(root.rglob(pattern)) if root.exists() else []
+
+
+def _untimed(obj):
+    """A JSON record without its measured times."""
+    if isinstance(obj, dict):
+        return {k: _untimed(v) for k, v in obj.items() if not any(w in k for w in ("seconds", "ms", "written"))}
+    if isinstance(obj, list):
+        return [_untimed(v) for v in obj]
+    return obj
+
+
+def _outcome(data: Path) -> dict:
+    """The models (bytes), evaluations and ledger rows (without times) of the killed chapter's data."""
+    quick = data / "results" / "quick"
+    rows = json.loads((quick / "ledger" / f"{KILLED}.json").read_text())["rows"]
+    return {
+        "models": {p.name: p.read_bytes() for p in _files(data / "artifacts", "*.safetensors")},
+        "evaluations": {p.name: _untimed(json.loads(p.read_text())) for p in _files(quick / "evaluations", "*.json")},
+        "ledger": [(r["claim_id"], r["method"], r["verdict"], r["parts"], r["intervals"]) for r in rows],
+    }
+
+
+def test_a_build_killed_in_a_training_an_evaluation_or_its_html_build_runs_again_to_the_same_book(book, tmp_path):
+    """SIGKILL during a training and during an evaluation leaves no file a later run loads as
+    valid: the next run finishes with the models, evaluations and ledger of the uninterrupted run
+    (the chapter's run in this module's book); a build killed while Sphinx writes builds again."""
+    data, again = tmp_path / "data", tmp_path / "book"
+    run = ["run", KILLED, "--profile", "quick", "--book-dir", str(again)]
+    evaluations = data / "results" / "quick" / "evaluations"
+    first = _start(run, data)  # killed when its first model is written: the next one trains
+    _kill_when(first, lambda: _files(data / "artifacts", "*.safetensors"))
+    second = _start(run, data)  # killed when its first evaluation is written: the next one plays
+    _kill_when(second, lambda: _files(evaluations, "*.json"))
+    assert not (again / "chapters" / f"{KILLED}.ipynb").exists()  # a killed chapter publishes no page
+    third = _start(run, data)
+    assert third.wait(timeout=600) == 0, third.stderr.read()[-3000:]
+    baseline = _outcome(book.parent / "data")
+    resumed = _outcome(data)
+    assert resumed["ledger"] == baseline["ledger"] and resumed["ledger"]
+    assert resumed["evaluations"] == {k: v for k, v in baseline["evaluations"].items() if k in resumed["evaluations"]}
+    assert resumed["evaluations"] and {k: v for k, v in baseline["models"].items() if k in resumed["models"]} \
+        == resumed["models"] and resumed["models"]
+
+    # the HTML build, killed once Sphinx has written pages, then built again
+    html = book / "_build" / "html"
+    if not (html / "index.html").exists():
+        pipeline.build_book(book, strict=True)
+    copy = tmp_path / "whole-book"
+    shutil.copytree(book, copy, ignore=shutil.ignore_patterns("_build"))
+    building = _start(["build", "--book-dir", str(copy)], tmp_path / "build-data")
+    _kill_when(building, lambda: len(_files(copy / "_build" / "html" / "chapters", "*.html")) >= 3)
+    rebuilt = _start(["build", "--book-dir", str(copy)], tmp_path / "build-data")
+    assert rebuilt.wait(timeout=900) == 0, rebuilt.stderr.read()[-3000:]
+    assert sorted(p.name for p in _files(copy / "_build" / "html", "*.html")) == \
+        sorted(p.name for p in _files(html, "*.html"))

@@ -26,11 +26,14 @@ import math
 import re
 from dataclasses import dataclass
 
+from ..config import COUNT_LIMIT, SEED_LIMIT
 from ..profiles import get_profile
 
 __all__ = ["Parameter", "parse_kind", "read_parameters", "check_parameters"]
 
 _KIND = re.compile(r"^\s*(int|float|ints|floats|str|bool)\s*(?:in\s*([\[(])\s*(\S+)\s*,\s*(\S+)\s*([\])]))?\s*$")
+_LIST_LIMIT = 1000
+"""The most values a list parameter takes (each is a study's row or curve point)."""
 _CHOICES = re.compile(r"^\s*str\s+in\s*\{(.*)\}\s*$")
 
 
@@ -74,7 +77,12 @@ class Parameter:
             if lo is not None and (item < lo or (item == lo and not lo_closed)) \
                     or hi is not None and (item > hi or (item == hi and not hi_closed)):
                 raise ValueError(f"parameter {self.name} must be {self._kind_words()}, got {value!r}")
+            if base in ("int", "ints") and hi is None and item > COUNT_LIMIT:  # a count: "[1, inf)"
+                raise ValueError(f"parameter {self.name} must be at most {COUNT_LIMIT:,} (no chapter does more of "
+                                 f"anything in a day), got {item!r}")
             out.append(item)
+        if base in ("ints", "floats") and len(out) > _LIST_LIMIT:
+            raise ValueError(f"parameter {self.name} takes at most {_LIST_LIMIT} values, got {len(out):,}")
         return out if base in ("ints", "floats") else out[0]
 
     def _kind_words(self) -> str:
@@ -118,7 +126,7 @@ def parse_kind(kind: str):
 
 def _infer_kind(name: str, default) -> str:
     if name == "seed":
-        return "int in [0, inf)"
+        return f"int in [0, {SEED_LIMIT}]"
     if isinstance(default, bool):
         return "bool"
     if isinstance(default, int):

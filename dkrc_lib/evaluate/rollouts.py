@@ -23,11 +23,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config import check_choice, check_int
+from ..config import check_choice, check_count, check_int
 from ..envs import angle_normalize, fuel_cost, landed, make_lander, make_pendulum, set_state, state_to_obs
 from .metrics import SUCCESS_STEPS, is_success, mean_ci
 
-__all__ = ["SYSTEMS", "Game", "rollout", "random_starts", "curve_starts", "evaluate", "EVAL_SEED",
+__all__ = ["SYSTEMS", "GAME_BYTES", "Game", "rollout", "random_starts", "curve_starts", "evaluate", "EVAL_SEED",
            "CURVE_SEED_OFFSET"]
 
 SYSTEMS = ("pendulum", "lander")
@@ -221,10 +221,15 @@ def rollout(controller, theta0=None, thetadot0=None, *, seed=None, steps=None, e
 
 def random_starts(n: int, seed: int) -> list[int]:
     """``n`` reset seeds derived from ``seed``: the same games for every controller."""
-    n = check_int("n", n)
+    n = check_count("n", n)
     rng = np.random.default_rng([seed, 0x5EED])
     return [int(s) for s in rng.integers(0, 2**31 - 1, size=n)]
 
+
+GAME_BYTES = {"pendulum": 200 * 16 * 8, "lander": 1000 * 24 * 8}
+"""About what one recorded :class:`Game` of each system holds in memory (its steps' observations,
+actions, rewards, states and times as float64): :func:`evaluate` keeps every game it plays, so a
+count of games that would not fit in memory is refused before the first is played."""
 
 CURVE_SEED_OFFSET = 1000
 """A learner of training seed s scores its learning curve on the random starts of seed 1000 + s."""
@@ -257,7 +262,7 @@ def evaluate(controller, episodes: int, seed: int = EVAL_SEED, noise=None, progr
     from tqdm import tqdm
 
     check_choice("system", system, SYSTEMS)
-    episodes = check_int("episodes", episodes)
+    episodes = check_count("episodes", episodes, item_bytes=GAME_BYTES[system])
     starts = random_starts(episodes, seed)
     env = (make_pendulum if system == "pendulum" else make_lander)(noise=noise)
     games = [rollout(controller, seed=s, env=env, system=system)
