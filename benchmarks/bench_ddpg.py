@@ -16,6 +16,8 @@ numbers): pendulum 4.06 and 4.11 ms before, 3.31 and 3.56 after; lander 4.00 and
 
 from __future__ import annotations
 
+import dkrc_lib  # noqa: F401  (first: it pins the numeric libraries' paths before they load)
+
 import argparse
 import json
 import time

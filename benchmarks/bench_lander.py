@@ -11,6 +11,8 @@ lander-dkrc-mpc's median <= 5 ms per step on this 2-core machine.
 
 from __future__ import annotations
 
+import dkrc_lib  # noqa: F401  (first: it pins the numeric libraries' paths before they load)
+
 import argparse
 import json
 

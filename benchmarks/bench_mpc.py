@@ -13,6 +13,8 @@ again with one QP per step (the real-time iteration, ``planner="rti"``). That QP
 
 from __future__ import annotations
 
+import dkrc_lib  # noqa: F401  (first: it pins the numeric libraries' paths before they load)
+
 import argparse
 import json
 import time

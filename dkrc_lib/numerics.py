@@ -6,9 +6,13 @@ same training trains other weights on an AVX-512 machine than on an AVX2 one. :f
 in the environment of this process (and so of every process it starts: the book's kernels, the
 pool's workers, Ray's tasks through :func:`environment`), the variables of :data:`PINS`:
 
-* ``MKL_CBWR=COMPATIBLE``: torch's matrix products (MKL) on MKL's SSE2 branch, the one branch that
-  MKL keeps on Intel and AMD alike (on AMD it runs every other named branch, ``AVX2`` included, as
-  ``AUTO``, i.e. by the processor);
+* ``MKL_CBWR=AVX2``: torch's matrix products (MKL) on MKL's AVX2 branch, with its deterministic
+  reductions and fixed cache sizes: the same results on every Intel processor with AVX2 (Intel's
+  documentation). On AMD, MKL runs this branch as ``AUTO`` on its AVX2 kernels (measured on an
+  AVX-512 EPYC: the same bytes as ``AUTO`` capped at AVX2), so AMD processors agree among
+  themselves; whether an AMD and an Intel processor agree in MKL's last bits Intel does not
+  document. ``DKRC_NUMERICS=compatible`` takes MKL's SSE2 branch instead (``COMPATIBLE``, the one
+  branch MKL keeps on both makers alike), at twice the cost of a DDPG update;
 * ``ATEN_CPU_CAPABILITY=avx2`` and ``ONEDNN_MAX_CPU_ISA=AVX2``: torch's own vectorised kernels
   and its oneDNN at most AVX2;
 * ``OPENBLAS_CORETYPE=Haswell``: NumPy's and SciPy's OpenBLAS on their AVX2 kernels;
@@ -21,8 +25,9 @@ pool's workers, Ray's tasks through :func:`environment`), the variables of :data
 They are set whatever the environment named before (a ``MKL_CBWR`` left from other work does not
 change the book's numbers), except ``OPENBLAS_CORETYPE`` where the machine already sets it (some
 machines do, as older OpenBLAS builds fail on their processors): that value is kept and named in
-:func:`state`. ``DKRC_NATIVE_NUMERICS=1`` (:data:`OPT_OUT_ENV`) leaves the environment as it is:
-each library then takes its fastest path for the host, and the numbers are the host's own. On a
+:func:`state`. ``DKRC_NUMERICS`` (:data:`MODE_ENV`) chooses: ``avx2`` (the default, above),
+``compatible`` (MKL's SSE2 branch) or ``native``, which leaves the environment as it is: each
+library then takes its fastest path for the host, and the numbers are the host's own. On a
 processor without AVX2, or not x86-64, only the threads and MKL's branch are pinned.
 
 :func:`pin` runs when :mod:`dkrc_lib` is imported; the variables are read by each library when it
@@ -39,16 +44,19 @@ import platform
 import sys
 import warnings
 
-__all__ = ["OPT_OUT_ENV", "PINS", "THREADS", "NumericsWarning", "pin", "pinned", "state", "environment",
+__all__ = ["MODE_ENV", "MODES", "PINS", "THREADS", "NumericsWarning", "pin", "pinned", "state", "environment",
            "host_has_avx2", "report"]
 
-OPT_OUT_ENV = "DKRC_NATIVE_NUMERICS"
-"""Set to ``1`` to leave the numeric libraries' paths to the host (the numbers are then the host's)."""
+MODE_ENV = "DKRC_NUMERICS"
+"""Environment variable choosing the numeric paths: one of :data:`MODES`."""
+MODES = ("avx2", "compatible", "native")
+"""``avx2`` (the default): the pins of :data:`PINS`; ``compatible``: the same with MKL's SSE2 branch;
+``native``: nothing pinned (each library takes the host's fastest path)."""
 
 THREADS = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 """One thread for every numeric library (the work runs as one process per core)."""
 
-_MKL = {"MKL_CBWR": "COMPATIBLE"}
+_MKL = {"MKL_CBWR": "AVX2"}
 _AVX2 = {
     "ATEN_CPU_CAPABILITY": "avx2",
     "ONEDNN_MAX_CPU_ISA": "AVX2",
@@ -88,10 +96,21 @@ def host_has_avx2() -> bool:
     return False
 
 
+def _mode() -> str:
+    mode = os.environ.get(MODE_ENV) or "avx2"
+    if mode not in MODES:
+        warnings.warn(NumericsWarning(f"unknown ${MODE_ENV}={mode!r} (expected one of {', '.join(MODES)}): "
+                                      "the default, avx2, is taken"), stacklevel=3)
+        return "avx2"
+    return mode
+
+
 def _wanted() -> dict[str, str]:
-    if os.environ.get(OPT_OUT_ENV, "") not in ("", "0"):
+    mode = _mode()
+    if mode == "native":
         return {}
-    wanted = {**THREADS, **_MKL, **(_AVX2 if host_has_avx2() else {})}
+    mkl = {"MKL_CBWR": "COMPATIBLE"} if mode == "compatible" else _MKL
+    wanted = {**THREADS, **mkl, **(_AVX2 if host_has_avx2() else {})}
     for name in _MACHINE_KEEPS:
         if name in wanted and os.environ.get(name):
             wanted[name] = os.environ[name]  # the machine's value, kept
@@ -125,7 +144,8 @@ def _describe(wanted: dict[str, str]) -> str:
     if not wanted:
         return f"native ({platform.machine()}, {_cpu_name()})"
     level = "x86-64-v3" if host_has_avx2() else f"{platform.machine()} without AVX2: threads and MKL only"
-    return f"pinned {level}: " + ", ".join(f"{k}={v}" + (" (the machine's)" if v != PINS[k] else "")
+    chosen = {**PINS, "MKL_CBWR": wanted.get("MKL_CBWR", PINS["MKL_CBWR"])}
+    return f"pinned {level}: " + ", ".join(f"{k}={v}" + (" (the machine's)" if v != chosen[k] else "")
                                            for k, v in sorted(wanted.items()))
 
 

@@ -42,7 +42,7 @@ import time
 from pathlib import Path
 from typing import Callable, Sequence
 
-from .config import RunError, check_choice, check_int
+from .config import RunError, check_choice, check_count, machine_memory
 
 __all__ = ["ENGINES", "ENGINE_ENV", "ADDRESS_ENV", "TASK_LOG_ENV", "START_METHODS", "RAY_RETRIES", "EngineError", "engine",
            "run", "init_ray", "check_reachable", "snapshot"]
@@ -55,6 +55,9 @@ ADDRESS_ENV = "DKRC_RAY_ADDRESS"
 TASK_LOG_ENV = "DKRC_TASK_LOG"
 """Environment variable naming a file to which :func:`run` appends where each task ran."""
 START_METHODS = ("fork", "spawn")
+WORKER_BYTES = 2**30
+"""About what one worker process of the pool holds (torch, a controller, its games): the pool takes
+at most as many workers as the machine has GiB of memory."""
 RAY_RETRIES = 3
 """How many times the "ray" engine runs a task again whose worker died (a killed process, a lost
 node): each item's work is deterministic, so a task run again returns what it would have."""
@@ -100,8 +103,22 @@ def _start_worker(fn: Callable, items: Sequence) -> None:
     from .learn.nets import one_torch_thread
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the caller's to handle: it stops the pool
+    _die_with_parent()
     one_torch_thread()
     _ITEMS, _IN_TASK = (fn, items), True
+
+
+def _die_with_parent() -> None:
+    """On Linux, have this worker killed when the process that started it dies (a killed build
+    leaves no worker training on)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+        import signal
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except (OSError, AttributeError):
+            pass
 
 
 def _task(i: int):
@@ -154,7 +171,7 @@ def run(fn: Callable, items: Sequence, workers: int = 2, start: str = "fork") ->
     import concurrent.futures as cf
     import multiprocessing as mp
 
-    workers = check_int("workers", workers)
+    workers = check_count("workers", workers, maximum=max(2, machine_memory() // WORKER_BYTES))
     check_choice("start method", start, START_METHODS)
     name, address = engine()
     items = list(items)

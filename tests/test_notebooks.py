@@ -11,6 +11,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -66,6 +67,18 @@ def test_every_verdict_on_a_learned_model_shows_its_interval(book):
     bare = sorted(set(tested.loc[tested["intervals"].map(len) == 0, "id"]) - NOT_LEARNED)
     assert bare == [], f"verdicts on learned models without an interval over seeds: {bare}"
     assert NOT_LEARNED <= set(tested["id"])  # the exemptions are claims the book does test
+
+
+@pytest.mark.book
+def test_a_build_killed_while_sphinx_writes_pages_builds_again(book):
+    """The HTML build killed (SIGKILL of the command's group) once it has written pages: the next
+    strict build succeeds and writes every page (the next test builds it once more and checks them)."""
+    data = book.parent / "data"
+    building = _start(["build", "--book-dir", str(book)], data)
+    _kill_when(building, lambda: len(_files(book / "_build" / "html" / "chapters", "*.html")) >= 3)
+    assert _none_left(data)
+    index = pipeline.build_book(book, strict=True)
+    assert {p.stem for p in (index.parent / "chapters").glob("*.html")} == set(pipeline.chapters())
 
 
 @pytest.mark.book
@@ -155,26 +168,56 @@ def test_every_page_reads_right_in_a_real_browser(book):
 
 # -- a build killed at any point, then run again -----------------------------------------------------
 
-KILLED = "05_ddpg"
-"""The chapter killed and run again: it trains models (DDPG and SB3's) and plays evaluation games."""
+KILLED = "03_dkrc_control"
+"""The chapter interrupted, killed and run again: it trains models (dkrc-mpc's candidates, the
+paper's DKRC), chooses among candidates and plays evaluation games (kept in the evaluation cache)."""
 
 
 def _start(args: list, data: Path) -> subprocess.Popen:
-    """``python -m dkrc_lib ARGS`` in a process group of its own (its kernel and workers with it)."""
-    return subprocess.Popen([sys.executable, "-m", "dkrc_lib", *args], cwd=pipeline.REPO_ROOT,
+    """``python -m dkrc_lib ARGS`` in a process group of its own, its stderr in a file (``.log``)."""
+    log = tempfile.TemporaryFile("w+")
+    proc = subprocess.Popen([sys.executable, "-m", "dkrc_lib", *args], cwd=pipeline.REPO_ROOT,
                             env={**os.environ, "DKRC_DATA_DIR": str(data)}, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.DEVNULL, stderr=log, text=True)
+    proc.log = log
+    return proc
 
 
-def _kill_when(proc: subprocess.Popen, ready, timeout: float = 600) -> None:
-    """SIGKILL ``proc``'s whole group (the command, its kernel, its workers) once ``ready()`` holds."""
+def _stderr(proc: subprocess.Popen) -> str:
+    proc.log.seek(0)
+    return proc.log.read()
+
+
+def _kill_when(proc: subprocess.Popen, ready, sig=signal.SIGKILL, timeout: float = 600) -> str:
+    """Send ``sig`` to ``proc``'s process group once ``ready()`` holds (SIGKILL: the command dies at
+    once; its kernel and the kernel's workers follow it); returns what it printed on stderr."""
     deadline = time.monotonic() + timeout
     while not ready():
-        assert proc.poll() is None, f"the run ended before the kill point: {proc.stderr.read()[-2000:]}"
+        assert proc.poll() is None, f"the run ended before the kill point: {_stderr(proc)[-2000:]}"
         assert time.monotonic() < deadline, "the kill point was never reached"
         time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
+    os.killpg(proc.pid, sig)
+    proc.wait(timeout=120)
+    return _stderr(proc)
+
+
+def _processes_of(data: Path) -> list[int]:
+    """The processes that work on the data folder ``data`` (a command, its kernel, its workers)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and f"DKRC_DATA_DIR={data}\0".encode() in (entry / "environ").read_bytes():
+                found.append(int(entry.name))
+        except OSError:
+            pass
+    return found
+
+
+def _none_left(data: Path, within: float = 10.0) -> bool:
+    deadline = time.monotonic() + within
+    while _processes_of(data) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return not _processes_of(data)
 
 
 def _files(root: Path, pattern: str) -> list[Path]:
@@ -196,41 +239,35 @@ def _outcome(data: Path) -> dict:
     rows = json.loads((quick / "ledger" / f"{KILLED}.json").read_text())["rows"]
     return {
         "models": {p.name: p.read_bytes() for p in _files(data / "artifacts", "*.safetensors")},
-        "evaluations": {p.name: _untimed(json.loads(p.read_text())) for p in _files(quick / "evaluations", "*.json")},
+        "evaluations": {p.name: _untimed(json.loads(p.read_text())["result"])  # its key hashes model records,
+                        for p in _files(quick / "evaluations", "*.json")},  # whose training times differ
         "ledger": [(r["claim_id"], r["method"], r["verdict"], r["parts"], r["intervals"]) for r in rows],
     }
 
 
-def test_a_build_killed_in_a_training_an_evaluation_or_its_html_build_runs_again_to_the_same_book(book, tmp_path):
-    """SIGKILL during a training and during an evaluation leaves no file a later run loads as
-    valid: the next run finishes with the models, evaluations and ledger of the uninterrupted run
-    (the chapter's run in this module's book); a build killed while Sphinx writes builds again."""
+def test_a_run_interrupted_or_killed_in_a_training_or_an_evaluation_runs_again_to_the_same_results(book, tmp_path):
+    """Ctrl-C stops the run's workers and says what it kept; SIGKILL during a training and during
+    an evaluation leaves no file a later run loads as valid: the next run finishes with the models,
+    evaluations and ledger of the uninterrupted run (the chapter's run in this module's book)."""
     data, again = tmp_path / "data", tmp_path / "book"
     run = ["run", KILLED, "--profile", "quick", "--book-dir", str(again)]
+    def models():
+        return _files(data / "artifacts", "*.safetensors")
+
     evaluations = data / "results" / "quick" / "evaluations"
-    first = _start(run, data)  # killed when its first model is written: the next one trains
-    _kill_when(first, lambda: _files(data / "artifacts", "*.safetensors"))
-    second = _start(run, data)  # killed when its first evaluation is written: the next one plays
-    _kill_when(second, lambda: _files(evaluations, "*.json"))
+    err = _kill_when(_start(run, data), models, signal.SIGINT)  # Ctrl-C once a first model is written
+    assert "interrupted: the workers were stopped;" in err and f"are kept in {data}" in err, err[-2000:]
+    assert _none_left(data), "processes of the interrupted run are still running"
+    kept = len(models())
+    _kill_when(_start(run, data), lambda: len(models()) > kept)  # killed while the next models train
+    _kill_when(_start(run, data), lambda: _files(evaluations, "*.json"))  # killed while games are played
+    assert _none_left(data), "processes of the killed run are still running"
     assert not (again / "chapters" / f"{KILLED}.ipynb").exists()  # a killed chapter publishes no page
     third = _start(run, data)
-    assert third.wait(timeout=600) == 0, third.stderr.read()[-3000:]
+    assert third.wait(timeout=600) == 0, _stderr(third)[-3000:]
     baseline = _outcome(book.parent / "data")
     resumed = _outcome(data)
     assert resumed["ledger"] == baseline["ledger"] and resumed["ledger"]
     assert resumed["evaluations"] == {k: v for k, v in baseline["evaluations"].items() if k in resumed["evaluations"]}
     assert resumed["evaluations"] and {k: v for k, v in baseline["models"].items() if k in resumed["models"]} \
         == resumed["models"] and resumed["models"]
-
-    # the HTML build, killed once Sphinx has written pages, then built again
-    html = book / "_build" / "html"
-    if not (html / "index.html").exists():
-        pipeline.build_book(book, strict=True)
-    copy = tmp_path / "whole-book"
-    shutil.copytree(book, copy, ignore=shutil.ignore_patterns("_build"))
-    building = _start(["build", "--book-dir", str(copy)], tmp_path / "build-data")
-    _kill_when(building, lambda: len(_files(copy / "_build" / "html" / "chapters", "*.html")) >= 3)
-    rebuilt = _start(["build", "--book-dir", str(copy)], tmp_path / "build-data")
-    assert rebuilt.wait(timeout=900) == 0, rebuilt.stderr.read()[-3000:]
-    assert sorted(p.name for p in _files(copy / "_build" / "html", "*.html")) == \
-        sorted(p.name for p in _files(html, "*.html"))

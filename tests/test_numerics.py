@@ -17,13 +17,13 @@ GOLDEN = json.loads(golden_bytes.GOLDEN.read_text())
 
 
 def _python(code: str, env: dict | None = None, **kw) -> subprocess.CompletedProcess:
-    clean = {k: v for k, v in os.environ.items() if k not in numerics.PINS and k != numerics.OPT_OUT_ENV}
+    clean = {k: v for k, v in os.environ.items() if k not in numerics.PINS and k != numerics.MODE_ENV}
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
                           env={**clean, **(env or {})}, timeout=600, **kw)
 
 
 def _golden(env: dict, names=()) -> subprocess.Popen:
-    clean = {k: v for k, v in os.environ.items() if k not in numerics.PINS and k != numerics.OPT_OUT_ENV}
+    clean = {k: v for k, v in os.environ.items() if k not in numerics.PINS and k != numerics.MODE_ENV}
     args = [sys.executable, str(Path(golden_bytes.__file__))] + (["--only", *names] if names else [])
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
                             env={**clean, **env})
@@ -40,7 +40,8 @@ pytestmark = pytest.mark.skipif(not numerics.host_has_avx2(), reason="the pins n
 
 def test_trainings_and_a_game_give_the_committed_bytes_and_hints_change_nothing():
     # no hint; MKL's and torch's AVX2 hints; their compatible hints: the pins override them all
-    hinted = {"avx2 hints": {"MKL_CBWR": "AVX2", "ATEN_CPU_CAPABILITY": "avx2", "OPENBLAS_NUM_THREADS": "2"},
+    hinted = {"avx2 hints": {"MKL_CBWR": "AVX2", "ATEN_CPU_CAPABILITY": "avx2", "MKL_ENABLE_INSTRUCTIONS": "AVX2",
+                             "OPENBLAS_NUM_THREADS": "2"},
               "compatible hints": {"MKL_CBWR": "COMPATIBLE", "ATEN_CPU_CAPABILITY": "default",
                                    "NUMBA_CPU_NAME": "generic"}}
     models = [n for n in golden_bytes.ENTRIES if "game" not in n][1:]  # the bilinear model and DDPG
@@ -59,9 +60,13 @@ def test_trainings_and_a_game_give_the_committed_bytes_and_hints_change_nothing(
 def test_pin_overrides_a_users_hints_and_the_opt_out_leaves_them():
     code = "import dkrc_lib, os; print(os.environ['MKL_CBWR'], os.environ.get('ATEN_CPU_CAPABILITY'))"
     pinned = _python(code, {"MKL_CBWR": "AVX512", "ATEN_CPU_CAPABILITY": "avx512"})
-    native = _python(code, {"MKL_CBWR": "AVX512", "ATEN_CPU_CAPABILITY": "avx512", numerics.OPT_OUT_ENV: "1"})
-    assert pinned.stdout.split() == ["COMPATIBLE", "avx2"], pinned.stderr
+    native = _python(code, {"MKL_CBWR": "AVX512", "ATEN_CPU_CAPABILITY": "avx512", numerics.MODE_ENV: "native"})
+    compatible = _python(code, {"MKL_CBWR": "AVX512", numerics.MODE_ENV: "compatible"})
+    unknown = _python(code, {"MKL_CBWR": "AVX512", numerics.MODE_ENV: "fast"})
+    assert pinned.stdout.split() == ["AVX2", "avx2"], pinned.stderr
     assert native.stdout.split() == ["AVX512", "avx512"], native.stderr
+    assert compatible.stdout.split() == ["COMPATIBLE", "avx2"], compatible.stderr
+    assert unknown.stdout.split() == ["AVX2", "avx2"] and "unknown $DKRC_NUMERICS='fast'" in unknown.stderr
 
 
 def test_the_libraries_run_on_the_pinned_paths():
@@ -92,7 +97,8 @@ def test_a_library_loaded_before_dkrc_lib_is_named_in_a_warning():
 
 def test_the_numeric_paths_are_part_of_every_cache_key():
     code = "from dkrc_lib import codekeys; print(codekeys.library().key(['dkrc_lib.learn.ddpg']))"
-    pinned, native = _python(code), _python(code, {numerics.OPT_OUT_ENV: "1"})
-    assert pinned.returncode == native.returncode == 0, pinned.stderr + native.stderr
-    assert pinned.stdout != native.stdout
+    pinned, native = _python(code), _python(code, {numerics.MODE_ENV: "native"})
+    compatible = _python(code, {numerics.MODE_ENV: "compatible"})
+    assert pinned.returncode == native.returncode == compatible.returncode == 0, pinned.stderr + native.stderr
+    assert len({pinned.stdout, native.stdout, compatible.stdout}) == 3
     assert _python(code).stdout == pinned.stdout

@@ -60,6 +60,9 @@ __all__ = [
 NOTEBOOK_DIR = REPO_ROOT / "notebooks"
 BOOK_DIR = REPO_ROOT / "book"
 _GENERATED = {"_build", "chapters", "_failed", "_stamps", "status.md"}
+_BUILDING = ".building"
+"""Marker in ``<book>/_build`` while a build runs: found at the start of the next build, it means
+the last one was killed, and the next builds from scratch (Sphinx would load its half-written state)."""
 STATUS_PAGE = "status.md"
 """The execution-status page, generated in the book folder by :func:`build_book` (never committed)."""
 
@@ -512,6 +515,8 @@ def write_status_page(book_dir: str | os.PathLike = BOOK_DIR) -> Path:
 def build_book(book_dir: str | os.PathLike = BOOK_DIR, strict: bool = True) -> Path:
     """Build the Jupyter Book (strict: any warning fails); returns the path of index.html.
 
+    A build that follows one that did not end (killed, or failed) starts from an empty ``_build``.
+
     Raises
     ------
     FileNotFoundError
@@ -528,6 +533,11 @@ def build_book(book_dir: str | os.PathLike = BOOK_DIR, strict: bool = True) -> P
             f"chapters not executed yet: {', '.join(missing)}{detail} (run `python -m dkrc_lib run` first)"
         )
     write_status_page(book_dir)
+    building = book_dir / "_build" / _BUILDING
+    if building.exists():  # the last build was killed: Sphinx's saved state may be half written
+        shutil.rmtree(book_dir / "_build")
+    building.parent.mkdir(parents=True, exist_ok=True)
+    building.write_text(f"{os.getpid()}\n")
     exe = Path(sys.executable).with_name("jupyter-book")
     cmd = [str(exe if exe.exists() else "jupyter-book"), "build", str(book_dir)]
     if strict:
@@ -543,4 +553,5 @@ def build_book(book_dir: str | os.PathLike = BOOK_DIR, strict: bool = True) -> P
     index = book_dir / "_build" / "html" / "index.html"
     if not index.exists():
         raise BuildFailed(f"the build wrote no {index}")
+    building.unlink()
     return index.resolve()
