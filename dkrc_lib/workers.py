@@ -44,7 +44,7 @@ from typing import Callable, Sequence
 
 from .config import RunError, check_choice, check_count, machine_memory
 
-__all__ = ["ENGINES", "ENGINE_ENV", "ADDRESS_ENV", "TASK_LOG_ENV", "START_METHODS", "RAY_RETRIES", "EngineError", "engine",
+__all__ = ["ENGINES", "ENGINE_ENV", "ADDRESS_ENV", "TASK_LOG_ENV", "START_METHODS", "RAY_RETRIES", "EngineError", "engine", "max_workers",
            "run", "init_ray", "check_reachable", "snapshot"]
 
 ENGINES = ("pool", "serial", "ray")
@@ -94,6 +94,11 @@ def engine() -> tuple[str, str | None]:
     if address is not None and name != "ray":
         raise EngineError(f"${ADDRESS_ENV} needs ${ENGINE_ENV}=ray (it is {name!r})")
     return name, address
+
+
+def max_workers() -> int:
+    """The most workers the pool takes on this machine (a GiB of memory each, at least 2)."""
+    return max(2, machine_memory() // WORKER_BYTES)
 
 
 def _start_worker(fn: Callable, items: Sequence) -> None:
@@ -171,7 +176,7 @@ def run(fn: Callable, items: Sequence, workers: int = 2, start: str = "fork") ->
     import concurrent.futures as cf
     import multiprocessing as mp
 
-    workers = check_count("workers", workers, maximum=max(2, machine_memory() // WORKER_BYTES))
+    workers = check_count("workers", workers, maximum=max_workers())
     check_choice("start method", start, START_METHODS)
     name, address = engine()
     items = list(items)

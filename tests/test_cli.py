@@ -140,6 +140,7 @@ def test_evaluate_refuses_bad_input(capsys, args, message):
     (["run", "01_euler_lagrange", "-p", "n_checks=10**9"], "must be an integer in [1, inf), got '10**9'"),
     (["run", "01_euler_lagrange", "-p", "n_checks=1000000000"], "n_checks must be at most 10,000,000"),
     (["run", "01_euler_lagrange", "--seed", str(2**32)], "must be at most 2^32 - 1"),
+    (["run", "05_ddpg", "-p", "workers=100000"], "parameter workers must be at most"),
 ])
 def test_counts_and_seeds_beyond_what_the_machine_holds_are_refused_before_any_work(capsys, data_dir, no_kernel,
                                                                                    args, message):

@@ -30,7 +30,7 @@ def test_read_parameters_kinds_defaults_and_help():
     assert params["scale"].help == ""
     # kinds inferred from the defaults; a seed is always a non-negative integer
     inferred = {name: params[name].kind for name in ("profile", "seed", "scale", "label", "verbose", "sizes", "weights")}
-    assert inferred == {"profile": "str", "seed": "int in [0, inf)", "scale": "float", "label": "str",
+    assert inferred == {"profile": "str", "seed": "int in [0, 4294967295]", "scale": "float", "label": "str",
                         "verbose": "bool", "sizes": "ints", "weights": "floats"}
 
 
@@ -97,7 +97,8 @@ def test_check_parameters_refuses_unknown_names_listing_the_known_ones():
     ("horizons", [1, 2.5], "parameter horizons must be a list of integers"),
     ("label", 3, "parameter label must be a string, got 3"),
     ("verbose", 1, "parameter verbose must be True or False, got 1"),
-    ("seed", -1, r"parameter seed must be an integer in \[0, inf\), got -1"),
+    ("seed", -1, r"parameter seed must be an integer in \[0, 4294967295\], got -1"),
+    ("seed", 2**32, r"parameter seed must be an integer in \[0, 4294967295\], got 4294967296"),
     ("seed", "0", "parameter seed must be an integer"),
     ("profile", "fast", "unknown profile 'fast'; choose one of quick, paper"),
 ])

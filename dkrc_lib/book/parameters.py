@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 from ..config import COUNT_LIMIT, SEED_LIMIT
 from ..profiles import get_profile
+from ..workers import max_workers
 
 __all__ = ["Parameter", "parse_kind", "read_parameters", "check_parameters"]
 
@@ -80,6 +81,9 @@ class Parameter:
             if base in ("int", "ints") and hi is None and item > COUNT_LIMIT:  # a count: "[1, inf)"
                 raise ValueError(f"parameter {self.name} must be at most {COUNT_LIMIT:,} (no chapter does more of "
                                  f"anything in a day), got {item!r}")
+            if self.name == "workers" and item > max_workers():
+                raise ValueError(f"parameter workers must be at most {max_workers()} on this machine (a GiB of "
+                                 f"memory each), got {item!r}")
             out.append(item)
         if base in ("ints", "floats") and len(out) > _LIST_LIMIT:
             raise ValueError(f"parameter {self.name} takes at most {_LIST_LIMIT} values, got {len(out):,}")
