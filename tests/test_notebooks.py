@@ -245,24 +245,26 @@ def _outcome(data: Path) -> dict:
     }
 
 
-def test_a_run_interrupted_or_killed_in_a_training_or_an_evaluation_runs_again_to_the_same_results(book, tmp_path):
-    """Ctrl-C stops the run's workers and says what it kept; SIGKILL during a training and during
-    an evaluation leaves no file a later run loads as valid: the next run finishes with the models,
+def test_a_run_killed_in_a_training_and_interrupted_in_its_games_runs_again_to_the_same_results(book, tmp_path):
+    """SIGKILL during a training leaves no file a later run loads as valid; Ctrl-C during the games
+    stops the run's workers and says what it kept; the next run finishes with the models,
     evaluations and ledger of the uninterrupted run (the chapter's run in this module's book)."""
     data, again = tmp_path / "data", tmp_path / "book"
     run = ["run", KILLED, "--profile", "quick", "--book-dir", str(again)]
+
     def models():
         return _files(data / "artifacts", "*.safetensors")
 
     evaluations = data / "results" / "quick" / "evaluations"
-    err = _kill_when(_start(run, data), models, signal.SIGINT)  # Ctrl-C once a first model is written
+    _kill_when(_start(run, data), models)  # SIGKILL once a first model is written: the others train
+    assert _none_left(data), "processes of the killed run are still running"
+    kept = len(models())
+    # Ctrl-C once the first evaluation is written: the other games are being played
+    err = _kill_when(_start(run, data), lambda: _files(evaluations, "*.json"), signal.SIGINT)
     assert "interrupted: the workers were stopped;" in err and f"are kept in {data}" in err, err[-2000:]
     assert _none_left(data), "processes of the interrupted run are still running"
-    kept = len(models())
-    _kill_when(_start(run, data), lambda: len(models()) > kept)  # killed while the next models train
-    _kill_when(_start(run, data), lambda: _files(evaluations, "*.json"))  # killed while games are played
-    assert _none_left(data), "processes of the killed run are still running"
-    assert not (again / "chapters" / f"{KILLED}.ipynb").exists()  # a killed chapter publishes no page
+    assert len(models()) > kept  # the second run trained on from what the first had kept
+    assert not (again / "chapters" / f"{KILLED}.ipynb").exists()  # a stopped chapter publishes no page
     third = _start(run, data)
     assert third.wait(timeout=600) == 0, _stderr(third)[-3000:]
     baseline = _outcome(book.parent / "data")

@@ -44,7 +44,7 @@ def test_toc_lists_exactly_the_chapters():
 def test_every_chapter_declares_valid_parameters(stem):
     params = pipeline.chapter_parameters(stem)
     assert list(params)[:2] == ["profile", "seed"]
-    assert params["seed"].kind == "int in [0, inf)"
+    assert params["seed"].kind == "int in [0, 4294967295]"
     for p in params.values():
         assert p.help, f"{stem}: parameter {p.name} has no comment saying what it is"
     # the defaults are of their kinds, and the quick profile is accepted
@@ -91,7 +91,7 @@ def test_profile_and_seed_are_reserved(name):
 
 @pytest.mark.parametrize("seed", [-1, 1.5, "0", True])
 def test_bad_seed_is_refused(seed):
-    with pytest.raises(ValueError, match=r"parameter seed must be an integer in \[0, inf\)"):
+    with pytest.raises(ValueError, match=r"parameter seed must be an integer in \[0, 4294967295\]"):
         pipeline.plan_parameters(["01_euler_lagrange"], "quick", seed=seed)
 
 
