@@ -56,6 +56,9 @@ def test_the_status_page_says_how_each_chapter_ran(tmp_path, monkeypatch):
     assert page.startswith("(status)=\n# How each chapter ran")
     assert "| {doc}`chapters/01_a` | quick | 2 | `n=5` | 12.3 | " in page
     assert "| {doc}`chapters/02_b` | unknown | unknown | none | unknown |" in page
+    from dkrc_lib import numerics
+
+    assert run["numerics"] == numerics.state() and f"- `{numerics.state()}`" in page
     assert pipeline.STATUS_PAGE in pipeline._GENERATED  # generated, never copied as a source
 
 

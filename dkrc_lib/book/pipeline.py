@@ -324,10 +324,12 @@ def _git(*args: str) -> str | None:
 
 
 def run_record(parameters: dict, seconds: float) -> dict:
-    """How a chapter ran: its profile and seed, wall time, engine, library version, git commit, date (UTC)."""
+    """How a chapter ran: its profile and seed, wall time, engine, numeric paths, library version, git
+    commit, date (UTC)."""
     import datetime as dt
 
     from .. import __version__
+    from ..numerics import state
 
     from ..workers import engine
 
@@ -340,6 +342,7 @@ def run_record(parameters: dict, seconds: float) -> dict:
         "parameters": json.loads(json.dumps(parameters, default=str)),
         "seconds": round(seconds, 1),
         "engine": engine()[0],
+        "numerics": state(),
         "library_version": __version__,
         "commit": commit or "unknown",
         "finished": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
@@ -507,6 +510,10 @@ def write_status_page(book_dir: str | os.PathLike = BOOK_DIR) -> Path:
     total = sum(x for x in seconds if isinstance(x, (int, float)))
     lines += ["", f"The chapters' wall times add up to {total:.0f} s ({total / 60:.1f} min). A commit marked * "
               "had local changes to the library, the notebooks or the paper's values when the chapter ran.", ""]
+    paths = sorted({str(read_json(_stamp_path(s, book_dir)).get("run", {}).get("numerics", "not recorded"))
+                    for s in chapters() if _stamp_path(s, book_dir).exists()})
+    lines += ["The numeric libraries' code paths the chapters ran on (`dkrc_lib.numerics`; the README's "
+              "*The same numbers on any machine*):", ""] + [f"- `{p}`" for p in paths] + [""]
     page = book_dir / STATUS_PAGE
     page.write_text("\n".join(lines), encoding="utf-8")
     return page
