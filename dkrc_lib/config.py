@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["Config", "RunError", "SEED_LIMIT", "COUNT_LIMIT", "check_int", "check_count", "check_positive",
-           "check_choice", "check_seed", "machine_memory", "machine_cores"]
+           "check_choice", "check_seed", "machine_memory"]
 
 SEED_LIMIT = 2**32 - 1
 """The largest seed: NumPy's, torch's and Gymnasium's seeding all take the seeds below 2^32 alike."""
@@ -65,22 +65,13 @@ def machine_memory() -> int:
         return 8 * 2**30
 
 
-def machine_cores() -> int:
-    """The cores this process may run on."""
-    import os
-
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
-
-
 def _size(n: float) -> str:
-    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
-        if n < 1024 or unit == "PiB":
+    units = ("B", "KiB", "MiB", "GiB", "TiB", "PiB")
+    for unit in units[:-1]:
+        if n < 1024:
             return f"{n:,.0f} {unit}"
         n /= 1024
-    return f"{n:,.0f} PiB"  # pragma: no cover
+    return f"{n:,.0f} {units[-1]}"
 
 
 def check_count(name: str, value: Any, minimum: int = 1, maximum: int = COUNT_LIMIT, item_bytes: int = 0) -> int:

@@ -39,6 +39,7 @@ This module imports nothing of the library and no numeric library.
 
 from __future__ import annotations
 
+import functools
 import os
 import platform
 import sys
@@ -82,6 +83,7 @@ class NumericsWarning(UserWarning):
     """The numeric paths could not be pinned in this process (a library loaded before dkrc_lib)."""
 
 
+@functools.lru_cache(maxsize=1)
 def host_has_avx2() -> bool:
     """Whether this processor is x86-64 with AVX2, FMA and the rest of x86-64-v3."""
     if platform.machine().lower() not in ("x86_64", "amd64"):

@@ -35,6 +35,7 @@ import io
 import json
 import os
 import shutil
+import signal
 import sys
 import tarfile
 import tempfile
@@ -44,8 +45,8 @@ from typing import Callable, Sequence
 
 from .config import RunError, check_choice, check_count, machine_memory
 
-__all__ = ["ENGINES", "ENGINE_ENV", "ADDRESS_ENV", "TASK_LOG_ENV", "START_METHODS", "RAY_RETRIES", "EngineError", "engine", "max_workers",
-           "run", "init_ray", "check_reachable", "snapshot"]
+__all__ = ["ENGINES", "ENGINE_ENV", "ADDRESS_ENV", "TASK_LOG_ENV", "START_METHODS", "RAY_RETRIES", "EngineError",
+           "engine", "max_workers", "run", "init_ray", "check_reachable", "snapshot"]
 
 ENGINES = ("pool", "serial", "ray")
 ENGINE_ENV = "DKRC_ENGINE"
@@ -103,8 +104,6 @@ def max_workers() -> int:
 
 def _start_worker(fn: Callable, items: Sequence) -> None:
     global _ITEMS, _IN_TASK
-    import signal
-
     from .learn.nets import one_torch_thread
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the caller's to handle: it stops the pool
@@ -118,7 +117,6 @@ def _die_with_parent() -> None:
     leaves no worker training on)."""
     if sys.platform.startswith("linux"):
         import ctypes
-        import signal
 
         try:
             ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG

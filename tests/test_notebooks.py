@@ -19,6 +19,7 @@ import jupytext
 import pytest
 
 import browser
+from conftest import own_processes
 from dkrc_lib import paper
 from dkrc_lib.book import animation, ledger, pipeline
 from report_page import missing_ledger_rows
@@ -201,23 +202,14 @@ def _kill_when(proc: subprocess.Popen, ready, sig=signal.SIGKILL, timeout: float
     return _stderr(proc)
 
 
-def _processes_of(data: Path) -> list[int]:
-    """The processes that work on the data folder ``data`` (a command, its kernel, its workers)."""
-    found = []
-    for entry in Path("/proc").iterdir():
-        try:
-            if entry.name.isdigit() and f"DKRC_DATA_DIR={data}\0".encode() in (entry / "environ").read_bytes():
-                found.append(int(entry.name))
-        except OSError:
-            pass
-    return found
-
-
 def _none_left(data: Path, within: float = 10.0) -> bool:
+    """Whether, within ``within`` seconds, no process works on the data folder ``data`` any more
+    (a command, its kernel, its workers: their environment names the folder)."""
+    marker = f"DKRC_DATA_DIR={data}\0"
     deadline = time.monotonic() + within
-    while _processes_of(data) and time.monotonic() < deadline:
+    while own_processes(marker) and time.monotonic() < deadline:
         time.sleep(0.2)
-    return not _processes_of(data)
+    return not own_processes(marker)
 
 
 def _files(root: Path, pattern: str) -> list[Path]:

@@ -16,17 +16,20 @@ ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = json.loads(golden_bytes.GOLDEN.read_text())
 
 
-def _python(code: str, env: dict | None = None, **kw) -> subprocess.CompletedProcess:
+def _env(extra: dict | None = None) -> dict:
+    """This environment without any numeric variable (as a user's shell would be), plus ``extra``."""
     clean = {k: v for k, v in os.environ.items() if k not in numerics.PINS and k != numerics.MODE_ENV}
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
-                          env={**clean, **(env or {})}, timeout=600, **kw)
+    return {**clean, **(extra or {})}
+
+
+def _python(code: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, env=_env(env),
+                          timeout=600)
 
 
 def _golden(env: dict, names=()) -> subprocess.Popen:
-    clean = {k: v for k, v in os.environ.items() if k not in numerics.PINS and k != numerics.MODE_ENV}
     args = [sys.executable, str(Path(golden_bytes.__file__))] + (["--only", *names] if names else [])
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-                            env={**clean, **env})
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT, env=_env(env))
 
 
 def _hashes(proc: subprocess.Popen) -> dict:

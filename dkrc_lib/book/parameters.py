@@ -81,8 +81,8 @@ class Parameter:
             if base in ("int", "ints") and hi is None and item > COUNT_LIMIT:  # a count: "[1, inf)"
                 raise ValueError(f"parameter {self.name} must be at most {COUNT_LIMIT:,} (no chapter does more of "
                                  f"anything in a day), got {item!r}")
-            if self.name == "workers" and item > max_workers():
-                raise ValueError(f"parameter workers must be at most {max_workers()} on this machine (a GiB of "
+            if self.name == "workers" and item > (most := max_workers()):  # the machine's bound, not the kind's
+                raise ValueError(f"parameter workers must be at most {most} on this machine (a GiB of "
                                  f"memory each), got {item!r}")
             out.append(item)
         if base in ("ints", "floats") and len(out) > _LIST_LIMIT:
