@@ -292,21 +292,32 @@ class BilinearModel:
         return cls(cfg, lift, A, B, N, meta["history"], meta["train_seconds"], meta["seed"])
 
 
-def _multi_step_loss(lift, data_obs, data_u, M_fit, steps, cfg, starts):
-    """Mean over windows and steps of the weighted squared prediction error in the lifted space."""
-    E = data_obs.shape[0]
-    d = lift.goal.shape[0]
+def _lifted(lift, obs):
+    """The lift of every observation of the episodes ``obs`` (E, T+1, d): (E, T+1, n)."""
+    return lift(obs.reshape(-1, obs.shape[-1])).reshape(obs.shape[0], obs.shape[1], -1)
+
+
+def _fit_lifted(z, u, cfg):
+    """:func:`fit_bilinear` on every transition of the lifted episodes ``z`` (E, T+1, n), ``u`` (E, T, m)."""
+    n = z.shape[-1]
+    return fit_bilinear(z[:, :-1].reshape(-1, n), u.reshape(-1, u.shape[-1]), z[:, 1:].reshape(-1, n),
+                        cfg.form, cfg.ridge)
+
+
+def _multi_step_loss(z, data_u, M_fit, steps, cfg, starts, d):
+    """Mean over windows and steps of the weighted squared prediction error in the lifted space:
+    ``z`` (E, T+1, n) the lifted episodes, each window rolled ``steps`` steps from ``starts``;
+    the first ``d`` coordinates (the state) weigh 1, the learned ones ``cfg.lift_weight``."""
+    E = z.shape[0]
     rows = torch.arange(E)
-    z = lift(data_obs.reshape(-1, data_obs.shape[-1])).reshape(E, data_obs.shape[1], -1)
     A, B, N = M_fit
-    zk = z[rows, starts]
-    loss = 0.0
+    window = starts[:, None] + torch.arange(steps + 1)  # (E, steps + 1): each window's time steps
+    z_win, u_win = z[rows[:, None], window], data_u[rows[:, None], window[:, :-1]]
+    predicted = [z_win[:, 0]]
     for k in range(steps):
-        zk = _step(A, B, N, zk, data_u[rows, starts + k])
-        target = z[rows, starts + k + 1]
-        err = (zk - target) ** 2
-        loss = loss + err[:, :d].sum(-1).mean() + cfg.lift_weight * err[:, d:].sum(-1).mean()
-    return loss / steps
+        predicted.append(_step(A, B, N, predicted[-1], u_win[:, k]))
+    err = (torch.stack(predicted[1:], 1) - z_win[:, 1:]) ** 2  # (E, steps, n)
+    return (err[..., :d].sum(-1).mean() + cfg.lift_weight * err[..., d:].sum(-1).mean())
 
 
 def init_seed(seed: int, candidate: int) -> int:
@@ -344,28 +355,23 @@ def train_bilinear(cfg: BilinearConfig, seed: int = 0, data: Transitions | None 
     opt = torch.optim.Adam(lift.psi.parameters(), lr=cfg.lr)
     obs, u = torch.as_tensor(train.obs), torch.as_tensor(train.u)
     v_obs, v_u = torch.as_tensor(val.obs), torch.as_tensor(val.u)
-    E = obs.shape[0]
+    E, d = obs.shape[0], len(goal)
     gen = torch.Generator().manual_seed(init)
-
-    def fitted(o, uu):
-        z = lift(o.reshape(-1, o.shape[-1])).reshape(o.shape[0], o.shape[1], -1)
-        n = z.shape[-1]
-        return fit_bilinear(z[:, :-1].reshape(-1, n), uu.reshape(-1, uu.shape[-1]), z[:, 1:].reshape(-1, n),
-                            cfg.form, cfg.ridge)
 
     history: dict = {"train_loss": [], "val_loss": [], "val_step": []}
     every = max(cfg.steps // 20, 1)
     best = (float("inf"), -1, None)
     bar = tqdm(range(cfg.steps), desc="bilinear lift", disable=not progress, leave=False)
     for it in bar:
-        M_fit = fitted(obs, u)
+        z = _lifted(lift, obs)  # once: the fit and the loss share it (and its gradient)
+        M_fit = _fit_lifted(z, u, cfg)
         starts = torch.randint(0, T - cfg.pred_steps + 1, (E,), generator=gen)
-        loss = _multi_step_loss(lift, obs, u, M_fit, cfg.pred_steps, cfg, starts)
+        loss = _multi_step_loss(z, u, M_fit, cfg.pred_steps, cfg, starts, d)
         if it % every == 0 or it == cfg.steps - 1:
             # this lift and the model fitted with it, on the held-out episodes (before the step)
             with torch.no_grad():
                 v_starts = torch.zeros(v_obs.shape[0], dtype=torch.long)
-                v_loss = float(_multi_step_loss(lift, v_obs, v_u, M_fit, cfg.pred_steps, cfg, v_starts))
+                v_loss = float(_multi_step_loss(_lifted(lift, v_obs), v_u, M_fit, cfg.pred_steps, cfg, v_starts, d))
             history["train_loss"].append(float(loss.detach()))
             history["val_loss"].append(v_loss)
             history["val_step"].append(it)
@@ -383,7 +389,7 @@ def train_bilinear(cfg: BilinearConfig, seed: int = 0, data: Transitions | None 
         history["last_step"] = history["val_step"][-1]
     lift.eval()
     with torch.no_grad():
-        A, B, N = (t.numpy().copy() for t in fitted(obs, u))
+        A, B, N = (t.numpy().copy() for t in _fit_lifted(_lifted(lift, obs), u, cfg))
     history["n_train"] = int(train.n)
     history["n_val"] = int(val.n)
     return BilinearModel(cfg, lift, A, B, N, history, time.perf_counter() - start, seed)
