@@ -84,8 +84,10 @@ class Profile(Config):
     lander_train_seeds: int = 5
     """Training seeds of the lander's DKRC controllers (the paper profile: ten, as its verdicts
     rest on them)."""
-    lander_rl_seeds: int = 5
-    """Training seeds of lander-ddpg and lander-sb3 (each costs minutes per seed)."""
+    lander_rl_seeds: int = 3
+    """Training seeds of lander-ddpg and lander-sb3, the lander's reference agents, on which no verdict
+    rests: three, as the pendulum's reference agent (``reference_seeds``); each seed costs minutes of
+    DDPG and of PPO (chapter 8 prints this build's times per seed)."""
     lander_ablation_games: int = 10
     """Development games of each row and training seed of the lander's ablation."""
     lander_ablation_seeds: int = 5

@@ -167,7 +167,7 @@ def test_the_alternative_seeds_profile_is_the_paper_profile_on_disjoint_seeds():
         ours, theirs = registry.seeds_for(name, paper), registry.seeds_for(name, alt)
         assert ours and not set(ours) & set(theirs)
     assert registry.seeds_for("dkrc-mpc", alt) == list(range(10, 20))
-    assert registry.seeds_for("lander-sb3", alt) == list(range(10, 15))
+    assert registry.seeds_for("lander-sb3", alt) == list(range(10, 13))
 
 
 def test_the_report_says_how_many_seeds_each_inconclusive_part_needs(data_dir):

@@ -224,7 +224,7 @@ def test_the_controllers_whose_verdicts_depend_on_seeds_get_more_of_them():
     assert paper.verdict_seed_list() == list(range(10))
     assert get_profile("paper-alt-seeds").verdict_seed_list() == list(range(10, 20))
     assert registry.seeds_for("sb3-ddpg", paper) == list(range(3))
-    assert registry.seeds_for("lander-sb3", paper) == list(range(5))
+    assert registry.seeds_for("lander-sb3", paper) == list(range(3))  # reference agents: as many as sb3-ddpg
     assert registry.seeds_for("lander-dkrc-mpc", paper) == list(range(10))
     assert registry.seeds_for("optimal", paper) == [0]
     with pytest.raises(ValueError, match="verdict_seeds"):
