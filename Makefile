@@ -9,14 +9,24 @@ STAMP := $(VENV)/.installed-from-lock
 PROFILE ?= paper
 ENGINE ?=
 ADDRESS ?=
+TEST_WORKERS ?= 2
 
 .PHONY: book test browser chapters lock clean
 
-# (Re)create the environment when the lock or the project file is newer than it.
+UV := $(VENV)/bin/uv
+UV_VERSION := 0.13.15
+PIP := $(PY) -m pip --disable-pip-version-check
+
+# (Re)create the environment when the lock or the project file is newer than it: uv installs the
+# lock's pins (in seconds where pip takes minutes; it reads pip's find-links from PIP_FIND_LINKS),
+# pip does when uv cannot.
 $(STAMP): environment.lock pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -r environment.lock
-	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@test -x $(UV) || $(PIP) install --quiet uv==$(UV_VERSION) || echo "could not install uv: pip installs the lock"
+	@if test -x $(UV) && UV_FIND_LINKS="$${UV_FIND_LINKS:-$$PIP_FIND_LINKS}" $(UV) pip install --quiet \
+			--python $(PY) -r environment.lock; then echo "installed environment.lock with uv $(UV_VERSION)"; \
+	else echo "installing environment.lock with pip"; $(PIP) install --quiet -r environment.lock; fi
+	$(PIP) install --quiet --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
 
 ## Execute every chapter with papermill (profile $(PROFILE); ENGINE=ray [ADDRESS=host:port] for Ray) and build the book strictly.
@@ -24,9 +34,10 @@ book: $(STAMP)
 	$(PY) -m dkrc_lib run --profile $(PROFILE) $(if $(ENGINE),--engine $(ENGINE)) $(if $(ADDRESS),--address $(ADDRESS))
 	$(PY) -m dkrc_lib build
 
-## The test suite: library tests, every chapter in the quick profile, a strict book build opened in Chromium.
+## The test suite: library tests, every chapter in the quick profile, a strict book build opened in Chromium
+## (TEST_WORKERS processes: the chapters' tests, one book, in one from the start; the others share out the rest).
 test: $(STAMP) browser
-	$(PY) -m pytest
+	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup
 
 ## Debian's Chromium and its driver for the browser test (installed when missing and we are root).
 browser:

@@ -97,7 +97,8 @@ def start_ray_head():
     root = Path(tempfile.mkdtemp(prefix="dkrc-ray-", dir="/tmp"))  # short: Ray's socket paths
     token = root / "ray_token"
     token.write_text(secrets.token_hex(32))
-    env = {**os.environ, "RAY_AUTH_TOKEN_PATH": str(token)}
+    # the head and its workers get no test's data folder (DKRC_*): they are found by the token alone
+    env = {**{k: v for k, v in os.environ.items() if not k.startswith("DKRC_")}, "RAY_AUTH_TOKEN_PATH": str(token)}
     port = free_port()
     log = open(root / "head.log", "w")
     head = subprocess.Popen([str(RAY), "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
@@ -116,7 +117,7 @@ def start_ray_head():
         yield f"127.0.0.1:{port}", env, str(token)
     finally:
         _stop(own_processes(str(token)), signal.SIGTERM)
-        deadline = time.monotonic() + 15
+        deadline = time.monotonic() + 5
         while own_processes(str(token)) and time.monotonic() < deadline:
             time.sleep(0.5)
         _stop(own_processes(str(token)), signal.SIGKILL)

@@ -4,22 +4,13 @@ The chapters run in book order into a temporary book folder, with generated data
 in a temporary folder too, so nothing from an earlier build is reused.
 """
 
-import json
-import os
 import re
-import shutil
-import signal
-import subprocess
-import sys
-import tempfile
-import time
-from pathlib import Path
 
 import jupytext
 import pytest
 
 import browser
-from conftest import own_processes
+import runs
 from dkrc_lib import paper
 from dkrc_lib.book import animation, ledger, pipeline
 from report_page import missing_ledger_rows
@@ -28,7 +19,7 @@ ANIMATED = {"chapters/06_strategies.html", "chapters/07_robustness.html", "chapt
 """The pages that must show an animation of games."""
 NOT_OURS: set[str] = set()  # chapters exempt from the reader-first checks (none)
 
-pytestmark = pytest.mark.notebooks
+pytestmark = [pytest.mark.notebooks, pytest.mark.xdist_group("chapters")]  # one process: one book
 
 
 @pytest.fixture(scope="module")
@@ -75,9 +66,9 @@ def test_a_build_killed_while_sphinx_writes_pages_builds_again(book):
     """The HTML build killed (SIGKILL of the command's group) once it has written pages: the next
     strict build succeeds and writes every page (the next test builds it once more and checks them)."""
     data = book.parent / "data"
-    building = _start(["build", "--book-dir", str(book)], data)
-    _kill_when(building, lambda: len(_files(book / "_build" / "html" / "chapters", "*.html")) >= 3)
-    assert _none_left(data)
+    building = runs.start(["build", "--book-dir", str(book)], data)
+    runs.kill_when(building, lambda: len(runs.files(book / "_build" / "html" / "chapters", "*.html")) >= 3)
+    assert runs.none_left(data)
     index = pipeline.build_book(book, strict=True)
     assert {p.stem for p in (index.parent / "chapters").glob("*.html")} == set(pipeline.chapters())
 
@@ -165,103 +156,3 @@ def test_every_page_reads_right_in_a_real_browser(book):
         pipeline.build_book(book, strict=True)
     assert len(browser.pages(html_dir)) >= len(pipeline.chapters()) + 1
     assert browser.check_book(html_dir, animated=ANIMATED) == {}
-
-
-# -- a build killed at any point, then run again -----------------------------------------------------
-
-KILLED = "03_dkrc_control"
-"""The chapter interrupted, killed and run again: it trains models (dkrc-mpc's candidates, the
-paper's DKRC), chooses among candidates and plays evaluation games (kept in the evaluation cache)."""
-
-
-def _start(args: list, data: Path) -> subprocess.Popen:
-    """``python -m dkrc_lib ARGS`` in a process group of its own, its stderr in a file (``.log``)."""
-    log = tempfile.TemporaryFile("w+")
-    proc = subprocess.Popen([sys.executable, "-m", "dkrc_lib", *args], cwd=pipeline.REPO_ROOT,
-                            env={**os.environ, "DKRC_DATA_DIR": str(data)}, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=log, text=True)
-    proc.log = log
-    return proc
-
-
-def _stderr(proc: subprocess.Popen) -> str:
-    proc.log.seek(0)
-    return proc.log.read()
-
-
-def _kill_when(proc: subprocess.Popen, ready, sig=signal.SIGKILL, timeout: float = 600) -> str:
-    """Send ``sig`` to ``proc``'s process group once ``ready()`` holds (SIGKILL: the command dies at
-    once; its kernel and the kernel's workers follow it); returns what it printed on stderr."""
-    deadline = time.monotonic() + timeout
-    while not ready():
-        assert proc.poll() is None, f"the run ended before the kill point: {_stderr(proc)[-2000:]}"
-        assert time.monotonic() < deadline, "the kill point was never reached"
-        time.sleep(0.05)
-    os.killpg(proc.pid, sig)
-    proc.wait(timeout=120)
-    return _stderr(proc)
-
-
-def _none_left(data: Path, within: float = 10.0) -> bool:
-    """Whether, within ``within`` seconds, no process works on the data folder ``data`` any more
-    (a command, its kernel, its workers: their environment names the folder)."""
-    marker = f"DKRC_DATA_DIR={data}\0"
-    deadline = time.monotonic() + within
-    while own_processes(marker) and time.monotonic() < deadline:
-        time.sleep(0.2)
-    return not own_processes(marker)
-
-
-def _files(root: Path, pattern: str) -> list[Path]:
-    return sorted(root.rglob(pattern)) if root.exists() else []
-
-
-def _untimed(obj):
-    """A JSON record without its measured times."""
-    if isinstance(obj, dict):
-        return {k: _untimed(v) for k, v in obj.items() if not any(w in k for w in ("seconds", "ms", "written"))}
-    if isinstance(obj, list):
-        return [_untimed(v) for v in obj]
-    return obj
-
-
-def _outcome(data: Path) -> dict:
-    """The models (bytes), evaluations and ledger rows (without times) of the killed chapter's data."""
-    quick = data / "results" / "quick"
-    rows = json.loads((quick / "ledger" / f"{KILLED}.json").read_text())["rows"]
-    return {
-        "models": {p.name: p.read_bytes() for p in _files(data / "artifacts", "*.safetensors")},
-        "evaluations": {p.name: _untimed(json.loads(p.read_text())["result"])  # its key hashes model records,
-                        for p in _files(quick / "evaluations", "*.json")},  # whose training times differ
-        "ledger": [(r["claim_id"], r["method"], r["verdict"], r["parts"], r["intervals"]) for r in rows],
-    }
-
-
-def test_a_run_killed_in_a_training_and_interrupted_in_its_games_runs_again_to_the_same_results(book, tmp_path):
-    """SIGKILL during a training leaves no file a later run loads as valid; Ctrl-C during the games
-    stops the run's workers and says what it kept; the next run finishes with the models,
-    evaluations and ledger of the uninterrupted run (the chapter's run in this module's book)."""
-    data, again = tmp_path / "data", tmp_path / "book"
-    run = ["run", KILLED, "--profile", "quick", "--book-dir", str(again)]
-
-    def models():
-        return _files(data / "artifacts", "*.safetensors")
-
-    evaluations = data / "results" / "quick" / "evaluations"
-    _kill_when(_start(run, data), models)  # SIGKILL once a first model is written: the others train
-    assert _none_left(data), "processes of the killed run are still running"
-    kept = len(models())
-    # Ctrl-C once the first evaluation is written: the other games are being played
-    err = _kill_when(_start(run, data), lambda: _files(evaluations, "*.json"), signal.SIGINT)
-    assert "interrupted: the workers were stopped;" in err and f"are kept in {data}" in err, err[-2000:]
-    assert _none_left(data), "processes of the interrupted run are still running"
-    assert len(models()) > kept  # the second run trained on from what the first had kept
-    assert not (again / "chapters" / f"{KILLED}.ipynb").exists()  # a stopped chapter publishes no page
-    third = _start(run, data)
-    assert third.wait(timeout=600) == 0, _stderr(third)[-3000:]
-    baseline = _outcome(book.parent / "data")
-    resumed = _outcome(data)
-    assert resumed["ledger"] == baseline["ledger"] and resumed["ledger"]
-    assert resumed["evaluations"] == {k: v for k, v in baseline["evaluations"].items() if k in resumed["evaluations"]}
-    assert resumed["evaluations"] and {k: v for k, v in baseline["models"].items() if k in resumed["models"]} \
-        == resumed["models"] and resumed["models"]

@@ -11,8 +11,7 @@ import sys
 import pytest
 
 from conftest import free_port, head_nodes
-from dkrc_lib import sweep, trained
-
+from dkrc_lib import cli, sweep, trained
 
 
 def _cli(*args, env=None):
@@ -30,12 +29,18 @@ def _cli(*args, env=None):
     (["ddpg", "--seeds", "-1"], "expected a non-negative integer"),
     (["el-mpc", "--seeds", "0", "--address", "127.0.0.1:1"], "--address needs --engine ray"),
 ])
-def test_sweep_refuses_bad_input_before_any_work(tmp_path, args, message):
-    env = {**os.environ, "DKRC_DATA_DIR": str(tmp_path)}
-    res = _cli("sweep", *args, "--profile", "quick", env=env)
-    assert res.returncode == 2, res.stderr
-    assert message in res.stderr
-    assert "Traceback" not in res.stderr
+def test_sweep_refuses_bad_input_before_any_work(tmp_path, monkeypatch, capsys, args, message):
+    """``python -m dkrc_lib sweep ARGS``, run in this process (``tests/test_cli.py`` runs the
+    command itself): exit code 2, the reason in one line, nothing written."""
+    monkeypatch.setenv("DKRC_DATA_DIR", str(tmp_path))
+    try:
+        code = cli.main(["sweep", *args, "--profile", "quick"])
+    except SystemExit as exc:  # argparse
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert message in err
+    assert "Traceback" not in err
     assert not any(tmp_path.iterdir())  # nothing trained, nothing saved
 
 
