@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +22,7 @@ __all__ = [
     "ArtifactError",
     "expected_meta",
     "atomic_write_bytes",
+    "remove_stale_temporaries",
     "write_json",
     "read_json",
     "save_tensors",
@@ -51,6 +53,27 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+STALE_SECONDS = 600
+"""Age after which a temporary file of :func:`atomic_write_bytes` is a killed writer's leftover (a
+write takes a second at most)."""
+
+
+def remove_stale_temporaries(folder: str | os.PathLike, older_than: float = STALE_SECONDS) -> int:
+    """Delete the temporary files (``.NAME.XXXX.tmp``) that writers killed mid-write left under
+    ``folder``, those not touched for ``older_than`` seconds; returns how many. Called by every
+    command that writes into the data folder, once it holds the folder's lock
+    (:mod:`dkrc_lib.datalock`). They were never loaded (no loader reads the name), only kept."""
+    now, removed = time.time(), 0
+    for tmp in Path(folder).rglob(".*.tmp") if Path(folder).is_dir() else ():
+        try:
+            if tmp.is_file() and now - tmp.stat().st_mtime > older_than:
+                tmp.unlink()
+                removed += 1
+        except OSError:  # gone meanwhile, or not ours to delete
+            continue
+    return removed
 
 
 def _jsonable(obj: Any):

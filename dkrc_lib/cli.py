@@ -198,6 +198,7 @@ def build_parser(with_controllers: bool = False) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(with_controllers=bool({"-h", "--help"} & set(argv))).parse_args(argv)
+    from . import artifacts
     from .artifacts import ArtifactError
     from .book import pipeline
     from .datalock import hold
@@ -208,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     before = _kept(data_dir())
     try:
         with hold(data_dir(), "python -m dkrc_lib " + " ".join(argv)) if writes else contextlib.nullcontext():
+            if writes:
+                artifacts.remove_stale_temporaries(data_dir())  # a killed writer's half-written files
             return _command(args, book_dir, pipeline)
     except (ValueError, FileNotFoundError, pipeline.ChapterFailed, pipeline.BuildFailed, ArtifactError,
             RunError) as err:

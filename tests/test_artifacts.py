@@ -35,6 +35,36 @@ def test_a_failed_write_leaves_the_old_file(tmp_path, monkeypatch):
     assert [p.name for p in tmp_path.iterdir()] == ["a.json"]
 
 
+def test_a_killed_writers_old_temporary_files_are_removed_and_a_writing_ones_are_not(tmp_path):
+    """What SIGKILL leaves between mkstemp and the rename: removed once older than STALE_SECONDS."""
+    import os
+
+    kept = artifacts.write_json(tmp_path / "results" / "a.json", {"v": 1})
+    old = tmp_path / "artifacts" / "quick" / ".m.safetensors.x1y2.tmp"
+    new = tmp_path / "results" / ".b.json.z3w4.tmp"  # a write under way
+    for tmp in (old, new):
+        tmp.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_bytes(b"half")
+    ago = os.stat(new).st_mtime - artifacts.STALE_SECONDS - 1
+    os.utime(old, (ago, ago))
+    assert artifacts.remove_stale_temporaries(tmp_path) == 1
+    assert not old.exists() and new.exists() and kept.exists()
+    assert artifacts.remove_stale_temporaries(tmp_path / "none") == 0
+
+
+def test_every_writing_command_removes_stale_temporary_files_under_its_lock(monkeypatch, tmp_path):
+    from dkrc_lib import cli
+    from dkrc_lib.book import pipeline
+
+    monkeypatch.setenv("DKRC_DATA_DIR", str(tmp_path))
+    seen = []
+    monkeypatch.setattr(artifacts, "remove_stale_temporaries", lambda folder: seen.append(folder))
+    monkeypatch.setattr(pipeline, "run_chapters", lambda *a, **k: {})
+    assert cli.main(["run", "report", "--profile", "quick", "--book-dir", str(tmp_path / "book")]) == 0
+    assert seen == [tmp_path]
+    assert cli.main(["chapters"]) == 0 and seen == [tmp_path]  # a command that writes nothing
+
+
 def test_tensor_artifacts_round_trip_and_refusals(tmp_path):
     stem = tmp_path / "model"
     tensors = {"w": torch.arange(6.0).reshape(2, 3)}

@@ -1,5 +1,6 @@
-"""A run killed during a training, then interrupted by Ctrl-C during its games, then run to its end:
-nothing half-written is loaded, the workers stop, and the end equals an uninterrupted run's."""
+"""A run killed while it trains, killed while it plays, interrupted by Ctrl-C while it plays, then
+run to its end: nothing half-written is loaded, the workers stop, and the end equals an
+uninterrupted run's."""
 
 import json
 import signal
@@ -7,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from runs import files, kill_when, none_left, start, stderr
+from runs import cells_done, files, kill_when, none_left, start, stderr
 
 pytestmark = pytest.mark.notebooks
 
@@ -37,13 +38,13 @@ def _outcome(data: Path) -> dict:
     }
 
 
-def test_a_run_killed_in_a_training_and_interrupted_in_its_games_runs_again_to_the_same_results(tmp_path):
-    """SIGKILL during a training leaves no file a later run loads as valid; Ctrl-C during the games
-    stops the run's workers and says what it kept; the next run finishes with the models,
-    evaluations and ledger of an uninterrupted run of the chapter from an empty data folder."""
+def test_a_run_killed_in_its_trainings_and_its_games_and_interrupted_runs_again_to_the_same_results(tmp_path):
+    """SIGKILL while models train and while games are played leaves no file a later run loads as
+    valid; Ctrl-C while games are played stops the run's workers and says what it kept; the next run
+    finishes with the models, evaluations and ledger of an uninterrupted run of the chapter from an
+    empty data folder (played beside the interrupted ones)."""
     uninterrupted = start(["run", KILLED, "--profile", "quick", "--book-dir", str(tmp_path / "book0")],
                           tmp_path / "data0")
-    assert uninterrupted.wait(timeout=600) == 0, stderr(uninterrupted)[-3000:]
     data, again = tmp_path / "data", tmp_path / "book"
     run = ["run", KILLED, "--profile", "quick", "--book-dir", str(again)]
 
@@ -51,17 +52,26 @@ def test_a_run_killed_in_a_training_and_interrupted_in_its_games_runs_again_to_t
         return files(data / "artifacts", "*.safetensors")
 
     evaluations = data / "results" / "quick" / "evaluations"
-    kill_when(start(run, data), models)  # SIGKILL once a first model is written: the others train
+    # 1. SIGKILL once a first model is written: the others are training
+    kill_when(start(run, data), models)
     assert none_left(data), "processes of the killed run are still running"
     kept = len(models())
-    # Ctrl-C once the first evaluation is written: the other games are being played
-    err = kill_when(start(run, data), lambda: files(evaluations, "*.json"), signal.SIGINT)
+    # 2. SIGKILL once the first evaluations are written: the chapter's next cells play their games
+    second = start(run, data)
+    kill_when(second, lambda: files(evaluations, "*.json"))
+    killed_at = cells_done(second, KILLED)
+    assert none_left(data), "processes of the killed run are still running"
+    assert len(models()) > kept and killed_at > 0  # it trained on from what the first had kept
+    # 3. Ctrl-C once past the cell the second run was killed in: those games are being played again
+    third = start(run, data)
+    err = kill_when(third, lambda: cells_done(third, KILLED) > killed_at, signal.SIGINT)
     assert "interrupted: the workers were stopped;" in err and f"are kept in {data}" in err, err[-2000:]
     assert none_left(data), "processes of the interrupted run are still running"
-    assert len(models()) > kept  # the second run trained on from what the first had kept
     assert not (again / "chapters" / f"{KILLED}.ipynb").exists()  # a stopped chapter publishes no page
-    third = start(run, data)
-    assert third.wait(timeout=600) == 0, stderr(third)[-3000:]
+    # 4. to the end
+    fourth = start(run, data)
+    assert fourth.wait(timeout=600) == 0, stderr(fourth)[-3000:]
+    assert uninterrupted.wait(timeout=600) == 0, stderr(uninterrupted)[-3000:]
     baseline, resumed = _outcome(tmp_path / "data0"), _outcome(data)
     assert resumed["ledger"] == baseline["ledger"] and resumed["ledger"]
     assert resumed["evaluations"] == baseline["evaluations"] and resumed["evaluations"]
