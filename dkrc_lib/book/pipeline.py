@@ -67,6 +67,31 @@ STATUS_PAGE = "status.md"
 """The execution-status page, generated in the book folder by :func:`build_book` (never committed)."""
 
 
+KERNEL_ENV = {"SDL_VIDEODRIVER": "offscreen", "SDL_AUDIODRIVER": "dummy"}
+"""What the chapters' kernels get unless the environment names its own: pygame (Gymnasium's
+renderer of the animations' frames) draws off screen and opens no sound device, so SDL neither
+probes for a display ("XDG_RUNTIME_DIR is invalid or not set") nor for ALSA's sound cards."""
+
+
+def _kernel_manager(socket_dir: str):
+    """The kernel manager class of a chapter's run: its kernel talks to papermill over Unix sockets
+    in ``socket_dir`` (ZeroMQ's IPC transport), not over TCP on localhost, for which ipykernel warns
+    that the connection is unencrypted (the warning's own remedy)."""
+    from jupyter_client.manager import AsyncKernelManager
+    from traitlets import default
+
+    class IPCKernelManager(AsyncKernelManager):
+        @default("transport")
+        def _transport_default(self):
+            return "ipc"
+
+        @default("ip")
+        def _ip_default(self):  # the sockets' path prefix under IPC
+            return str(Path(socket_dir) / "kernel")
+
+    return IPCKernelManager
+
+
 class ChapterFailed(RuntimeError):
     """A chapter raised while papermill executed it."""
 
@@ -247,12 +272,15 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
         jupytext.write(_with_module_record(notebook), source)
         previous_log = os.environ.get(READS_ENV)
         os.environ[READS_ENV] = str(reads_log)  # the kernel inherits it and lists the files it reads
+        for name, value in KERNEL_ENV.items():
+            os.environ.setdefault(name, value)
         try:
             pm.execute_notebook(
                 str(source),
                 str(executed),
                 parameters=parameters,
                 kernel_name="python3",
+                kernel_manager_class=_kernel_manager(tmp),
                 cwd=str(REPO_ROOT),
                 progress_bar={"desc": stem, "leave": False, "dynamic_ncols": True},
                 log_output=False,
