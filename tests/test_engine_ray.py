@@ -4,9 +4,10 @@ models, choices, ledger and key equal those of a serial run (the pool's equal th
 
 Chapter 8 in the quick profile trains every kind of model the book has (bilinear and linear lifts,
 the paper's DDPG, SB3's PPO), chooses among candidates and plays games, all through
-:func:`dkrc_lib.workers.run`. It runs twice, each time from an empty data folder: serially, and
-on the real local head of ``conftest.ray_head`` by ``--address``, whose tasks share no folder with
-the driver (each works in one of its own and sends its files back).
+:func:`dkrc_lib.workers.run`. It runs serially from an empty data folder, and on the real local head
+of ``conftest.ray_head`` by ``--address``, whose tasks share no folder with the driver (each works in
+one of its own and sends its files back): first interrupted by Ctrl-C while its tasks run, then
+again into the same data folder, to the end, one of its tasks' workers killed on the way.
 """
 
 import json
@@ -23,35 +24,67 @@ from conftest import head_nodes, own_processes, start_ray_head
 CHAPTER = "08_lunar_lander"
 
 
+def _running_tasks(marker: str) -> list[int]:
+    """The Ray workers of the head of ``marker`` (its token's path) that run one of the engine's tasks."""
+    running = []
+    for pid in own_processes(marker):
+        try:
+            title = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")[0]
+        except OSError:
+            continue
+        if title.startswith(b"ray::_ray_task"):
+            running.append(pid)
+    return running
+
+
 def _kill_one_task(marker: str, stop: threading.Event, killed: list) -> None:
-    """SIGKILL the first Ray worker of the head of ``marker`` (its token's path) that has run one of
-    the engine's tasks for a second, once: Ray must run that task again."""
+    """SIGKILL the first Ray worker of the head of ``marker`` that has run one of the engine's tasks
+    for a second, once: Ray must run that task again."""
     seen: dict[int, float] = {}
     while not stop.is_set() and not killed:
-        for pid in own_processes(marker):
-            try:
-                title = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")[0]
-            except OSError:
-                continue
-            if title.startswith(b"ray::_ray_task"):
-                first = seen.setdefault(pid, time.monotonic())
-                if time.monotonic() - first > 1.0:
-                    os.kill(pid, signal.SIGKILL)
-                    killed.append(pid)
-                    return
+        for pid in _running_tasks(marker):
+            first = seen.setdefault(pid, time.monotonic())
+            if time.monotonic() - first > 1.0:
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+                return
         time.sleep(0.1)
 
 
+def _args(tmp_path: Path, engine: str, address: str | None) -> list:
+    return [sys.executable, "-m", "dkrc_lib", "run", CHAPTER, "--profile", "quick", "--book-dir",
+            str(tmp_path / engine / "book"), "--engine", engine] + (["--address", address] if address else [])
+
+
+def _env(tmp_path: Path, engine: str, env: dict, log: str = "tasks") -> dict:
+    return {**env, "DKRC_DATA_DIR": str(tmp_path / engine / "data"), "DKRC_TASK_LOG": str(tmp_path / engine / log)}
+
+
 def _run(tmp_path: Path, engine: str, env: dict, address: str | None = None) -> Path:
-    data = tmp_path / engine / "data"
-    args = [sys.executable, "-m", "dkrc_lib", "run", CHAPTER, "--profile", "quick",
-            "--book-dir", str(tmp_path / engine / "book"), "--engine", engine]
-    if address:
-        args += ["--address", address]
-    res = subprocess.run(args, capture_output=True, text=True, timeout=900,
-                         env={**env, "DKRC_DATA_DIR": str(data), "DKRC_TASK_LOG": str(tmp_path / engine / "tasks")})
+    res = subprocess.run(_args(tmp_path, engine, address), capture_output=True, text=True, timeout=900,
+                         env=_env(tmp_path, engine, env))
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-4000:]
     return tmp_path / engine
+
+
+def _interrupt_while_tasks_run(tmp_path: Path, env: dict, address: str) -> None:
+    """Ctrl-C (SIGINT to the command's process group) once one of the chapter's tasks has run on the
+    head for a second: the driver cancels its tasks, their workers end, and it says what it kept."""
+    marker = env["RAY_AUTH_TOKEN_PATH"]
+    run = subprocess.Popen(_args(tmp_path, "ray", address), env=_env(tmp_path, "ray", env, "tasks-interrupted"),
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    first, deadline = None, time.monotonic() + 600
+    while first is None or time.monotonic() - first < 1.0:
+        assert run.poll() is None and time.monotonic() < deadline, "the run ended before a task ran a second"
+        first = first or (time.monotonic() if _running_tasks(marker) else None)
+        time.sleep(0.1)
+    os.killpg(run.pid, signal.SIGINT)
+    err = run.communicate(timeout=120)[1]
+    assert run.returncode == 130 and "interrupted: the workers were stopped;" in err, err[-3000:]
+    deadline = time.monotonic() + 30
+    while _running_tasks(marker) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert _running_tasks(marker) == [], "the head still runs the interrupted command's tasks"
 
 
 def _timeless(obj):
@@ -64,10 +97,12 @@ def _timeless(obj):
 
 
 def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_a_serial_run_does(ray_head, tmp_path):
-    """... also when one of its tasks' workers is killed while it runs (Ray runs the task again)."""
+    """... also when one of its tasks' workers is killed while it runs (Ray runs the task again), and
+    after an earlier run into the same data folder was interrupted by Ctrl-C while its tasks ran."""
     address, env = ray_head
     (node,) = head_nodes(address, env)
     serial = _run(tmp_path, "serial", env)
+    _interrupt_while_tasks_run(tmp_path, env, address)  # the run below goes on from what it kept
     stop, killed = threading.Event(), []
     killer = threading.Thread(target=_kill_one_task, args=(env["RAY_AUTH_TOKEN_PATH"], stop, killed))
     killer.start()
