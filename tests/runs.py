@@ -2,7 +2,6 @@
 fault tests (``tests/test_resume.py``, ``tests/test_notebooks.py``'s killed HTML build)."""
 
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -56,8 +55,6 @@ def files(root: Path, pattern: str) -> list[Path]:
     return sorted(root.rglob(pattern)) if root.exists() else []
 
 
-def cells_done(proc: subprocess.Popen, chapter: str) -> int:
-    """How many cells of ``chapter`` the run ``proc`` has executed, read from the progress bar it
-    prints on stderr (0 before the first)."""
-    done = re.findall(rf"{re.escape(chapter)}:\s+\d+%\|[^|]*\|\s*(\d+)/\d+", stderr(proc))
-    return int(done[-1]) if done else 0
+def without_progress(text: str) -> str:
+    """A run's stderr without its progress lines (what it said besides)."""
+    return "\n".join(line for line in text.splitlines() if " cells done, " not in line)

@@ -1,6 +1,7 @@
 """The book's pipeline: chapters, their parameters, papermill runs and the strict build (dkrc_lib.book.pipeline)."""
 
 import json
+import re
 import textwrap
 
 import pytest
@@ -218,6 +219,31 @@ def test_a_chapters_kernel_prints_no_transport_warning_and_renders_off_screen(no
     err = capfd.readouterr().err
     for noise in ("WARNING", "without encryption", "XDG_RUNTIME_DIR", "ALSA"):
         assert noise not in err, err[-2000:]
+
+
+SLOW = TINY.replace('print("ran with", profile, seed)', "import time; time.sleep(1.5)")
+
+
+def test_a_run_not_on_a_terminal_logs_a_line_per_chapter_start_and_end_and_sparse_progress(
+        notebooks, tmp_path, capfd, monkeypatch):
+    (notebooks / "01_tiny.md").write_text(SLOW)
+    monkeypatch.setenv(pipeline.PROGRESS_ENV, "0.3")
+    lines = []
+    pipeline.run_chapters(["01_tiny"], "quick", tmp_path / "book", echo=lambda text, **_: lines.append(text))
+    assert lines[0] == "[1/1] 01_tiny (profile quick): no earlier run in this book: it trains and plays what it " \
+                       "needs ..."
+    assert re.fullmatch(r"\[1/1\] 01_tiny done in [\d.]+ s: 0 models trained, 0 reused; 0 evaluations played, "
+                        r"0 reused", lines[1]), lines[1]
+    progress = re.findall(r"  01_tiny: (\d+)/(\d+) cells done, 00:0\d in the chapter\n", capfd.readouterr().err)
+    assert progress and all(int(done) <= int(total) for done, total in progress)  # the bar's own redraws: none
+    pipeline.run_chapters(["01_tiny"], "quick", tmp_path / "book", echo=lambda text, **_: lines.append(text),
+                          force=True)
+    assert "its last run read 0 trained models (0 here to reuse) and 0 evaluations (0 here)" in lines[3]
+    for bad in ("0", "soon", "inf"):
+        monkeypatch.setenv(pipeline.PROGRESS_ENV, bad)
+        with pytest.raises(ValueError, match="DKRC_PROGRESS_SECONDS must be a number of seconds above 0"):
+            pipeline.run_chapters(["01_tiny"], "quick", tmp_path / "book", force=True,
+                                  echo=lambda *a, **k: pytest.fail("a chapter started"))
 
 
 DYING = TINY.replace('raise RuntimeError("the chapter broke")', "import os; os._exit(1)")

@@ -1,5 +1,5 @@
-"""A run killed while it trains, killed while it plays, interrupted by Ctrl-C while it plays, then
-run to its end: nothing half-written is loaded, the workers stop, and the end equals an
+"""A run interrupted by Ctrl-C while it trains, killed while it trains, killed while it plays, then
+run to its end: the workers stop, nothing half-written is loaded, and the end equals an
 uninterrupted run's."""
 
 import json
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from runs import cells_done, files, kill_when, none_left, start, stderr
+from runs import files, kill_when, none_left, start, stderr, without_progress
 
 pytestmark = pytest.mark.notebooks
 
@@ -38,9 +38,10 @@ def _outcome(data: Path) -> dict:
     }
 
 
-def test_a_run_killed_in_its_trainings_and_its_games_and_interrupted_runs_again_to_the_same_results(tmp_path):
-    """SIGKILL while models train and while games are played leaves no file a later run loads as
-    valid; Ctrl-C while games are played stops the run's workers and says what it kept; the next run
+def test_a_run_interrupted_and_killed_in_its_trainings_and_killed_in_its_games_runs_again_to_the_same_results(
+        tmp_path):
+    """Ctrl-C while models train stops the run's workers and says what it kept; SIGKILL while models
+    train and while games are played leaves no file a later run loads as valid; the next run
     finishes with the models, evaluations and ledger of an uninterrupted run of the chapter from an
     empty data folder (played beside the interrupted ones)."""
     uninterrupted = start(["run", KILLED, "--profile", "quick", "--book-dir", str(tmp_path / "book0")],
@@ -52,26 +53,24 @@ def test_a_run_killed_in_its_trainings_and_its_games_and_interrupted_runs_again_
         return files(data / "artifacts", "*.safetensors")
 
     evaluations = data / "results" / "quick" / "evaluations"
-    # 1. SIGKILL once a first model is written: the others are training
-    kill_when(start(run, data), models)
-    assert none_left(data), "processes of the killed run are still running"
-    kept = len(models())
-    # 2. SIGKILL once the first evaluations are written: the chapter's next cells play their games
-    second = start(run, data)
-    kill_when(second, lambda: files(evaluations, "*.json"))
-    killed_at = cells_done(second, KILLED)
-    assert none_left(data), "processes of the killed run are still running"
-    assert len(models()) > kept and killed_at > 0  # it trained on from what the first had kept
-    # 3. Ctrl-C once past the cell the second run was killed in: those games are being played again
-    third = start(run, data)
-    err = kill_when(third, lambda: cells_done(third, KILLED) > killed_at, signal.SIGINT)
-    assert "interrupted: the workers were stopped;" in err and f"are kept in {data}" in err, err[-2000:]
+    # 1. Ctrl-C once a first model is written: the others are training
+    first = start(run, data)
+    err = kill_when(first, models, signal.SIGINT)
+    assert "interrupted: the workers were stopped;" in err and f"are kept in {data}" in err, \
+        (first.returncode, without_progress(err)[-3000:])
     assert none_left(data), "processes of the interrupted run are still running"
     assert not (again / "chapters" / f"{KILLED}.ipynb").exists()  # a stopped chapter publishes no page
+    kept = len(models())
+    # 2. SIGKILL once a further model is written: it trained on from what the first run kept
+    kill_when(start(run, data), lambda: len(models()) > kept)
+    assert none_left(data), "processes of the killed run are still running"
+    # 3. SIGKILL once the first evaluations are written: the chapter's next cells play their games
+    kill_when(start(run, data), lambda: files(evaluations, "*.json"))
+    assert none_left(data), "processes of the killed run are still running"
     # 4. to the end
     fourth = start(run, data)
-    assert fourth.wait(timeout=600) == 0, stderr(fourth)[-3000:]
-    assert uninterrupted.wait(timeout=600) == 0, stderr(uninterrupted)[-3000:]
+    assert fourth.wait(timeout=600) == 0, without_progress(stderr(fourth))[-3000:]
+    assert uninterrupted.wait(timeout=600) == 0, without_progress(stderr(uninterrupted))[-3000:]
     baseline, resumed = _outcome(tmp_path / "data0"), _outcome(data)
     assert resumed["ledger"] == baseline["ledger"] and resumed["ledger"]
     assert resumed["evaluations"] == baseline["evaluations"] and resumed["evaluations"]

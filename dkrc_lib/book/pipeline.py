@@ -35,7 +35,7 @@ from ..config import check_choice
 from ..reads import READS_ENV, modules_of, reads_of
 from .inputs import fingerprint
 from .parameters import Parameter, check_parameters, read_parameters
-from ..paths import REPO_ROOT, results_dir
+from ..paths import REPO_ROOT, artifacts_dir, results_dir
 from ..profiles import get_profile
 
 __all__ = [
@@ -71,6 +71,29 @@ KERNEL_ENV = {"SDL_VIDEODRIVER": "offscreen", "SDL_AUDIODRIVER": "dummy"}
 """What the chapters' kernels get unless the environment names its own: pygame (Gymnasium's
 renderer of the animations' frames) draws off screen and opens no sound device, so SDL neither
 probes for a display ("XDG_RUNTIME_DIR is invalid or not set") nor for ALSA's sound cards."""
+
+
+PROGRESS_ENV = "DKRC_PROGRESS_SECONDS"
+"""Seconds between the progress lines of a run whose output is not a terminal (a log file, CI):
+default 60. On a terminal the bar redraws in place every few seconds instead."""
+
+
+def progress_seconds() -> float:
+    """The interval of :data:`PROGRESS_ENV`.
+
+    Raises
+    ------
+    ValueError
+        If it is set to anything but a number of seconds above 0.
+    """
+    raw = os.environ.get(PROGRESS_ENV, "60")
+    try:
+        every = float(raw)
+    except ValueError:
+        every = -1.0
+    if not 0 < every < float("inf"):
+        raise ValueError(f"{PROGRESS_ENV} must be a number of seconds above 0, got {raw!r}")
+    return every
 
 
 def _kernel_manager(socket_dir: str):
@@ -266,7 +289,9 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
     stamp.unlink(missing_ok=True)
     notebook = jupytext.read(NOTEBOOK_DIR / f"{stem}.md")
     start = time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp, _Heartbeat():
+    on_terminal = sys.stderr.isatty()
+    with tempfile.TemporaryDirectory() as tmp, open(os.devnull, "w") as hidden, \
+            _Heartbeat(5.0 if on_terminal else progress_seconds(), lines=not on_terminal):
         source, executed = Path(tmp) / f"{stem}.ipynb", Path(tmp) / f"{stem}.executed.ipynb"
         reads_log = Path(tmp) / "reads.txt"
         jupytext.write(_with_module_record(notebook), source)
@@ -282,7 +307,8 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
                 kernel_name="python3",
                 kernel_manager_class=_kernel_manager(tmp),
                 cwd=str(REPO_ROOT),
-                progress_bar={"desc": stem, "leave": False, "dynamic_ncols": True},
+                progress_bar={"desc": stem, "leave": False, "dynamic_ncols": True} if on_terminal
+                else {"desc": stem, "file": hidden},  # not a terminal: the heartbeat's lines instead
                 log_output=False,
             )
         except Exception as err:  # a cell raised, or the kernel died (nbclient's DeadKernelError), ...
@@ -315,13 +341,14 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
 
 
 class _Heartbeat:
-    """Redraw the progress bars every few seconds while a cell runs, so that their clocks tick
-    (tqdm redraws only when a cell ends, and one cell can take minutes)."""
+    """While a chapter runs: on a terminal, redraw the progress bars every ``every`` seconds, so that
+    their clocks tick (tqdm redraws only when a cell ends, and one cell can take minutes); elsewhere
+    (``lines``), print one line per bar every ``every`` seconds: which cell of how many, how long."""
 
-    def __init__(self, every: float = 5.0):
+    def __init__(self, every: float = 5.0, lines: bool = False):
         import threading
 
-        self.every, self._stop = every, threading.Event()
+        self.every, self.lines, self._stop = every, lines, threading.Event()
         self._thread = threading.Thread(target=self._beat, daemon=True)
 
     def _beat(self):
@@ -330,7 +357,12 @@ class _Heartbeat:
         while not self._stop.wait(self.every):
             for bar in list(getattr(tqdm, "_instances", ())):
                 try:
-                    bar.refresh()
+                    if self.lines:
+                        elapsed = tqdm.format_interval(bar.format_dict["elapsed"])
+                        print(f"  {bar.desc}: {bar.n}/{bar.total} cells done, {elapsed} in the chapter",
+                              file=sys.stderr, flush=True)
+                    else:
+                        bar.refresh()
                 except Exception:  # a bar closed meanwhile
                     pass
 
@@ -474,6 +506,7 @@ def run_chapters(
     seed = prof.first_seed if seed is None else seed
     stems = resolve_chapters(names)
     plan = plan_parameters(stems, profile, seed, extra)
+    progress_seconds()  # a bad interval is refused before any chapter runs
     with _engine(engine, address):
         durations = _run_all(stems, plan, profile, prepare_book_dir(book_dir), echo, force)
     if durations:
@@ -489,13 +522,52 @@ def _run_all(stems, plan, profile, book_dir, echo, force) -> dict[str, float]:
         if not force and is_up_to_date(stem, plan[stem], book_dir):
             echo(f"[{i}/{len(stems)}] {stem}: inputs unchanged since its last run, not executed again", flush=True)
             continue
-        echo(f"[{i}/{len(stems)}] {stem} (profile {profile}) ...", flush=True)
+        before = _work_files(profile)
+        echo(f"[{i}/{len(stems)}] {stem} (profile {profile}): {_what_it_will_use(stem, book_dir, before)} ...",
+             flush=True)
         start = time.perf_counter()
         run_chapter(stem, plan[stem], book_dir)
         durations[stem] = time.perf_counter() - start
         write_json(_timing_path(profile, stem), {"chapter": stem, "seconds": round(durations[stem], 1)})
-        echo(f"[{i}/{len(stems)}] {stem} done in {durations[stem]:.1f} s", flush=True)
+        echo(f"[{i}/{len(stems)}] {stem} done in {durations[stem]:.1f} s: "
+             f"{_what_it_did(stem, book_dir, before, _work_files(profile))}", flush=True)
     return durations
+
+
+def _work_files(profile: str) -> dict[str, set[str]]:
+    """The trained models and the played evaluations of ``profile`` now in the data folder."""
+    evaluations = results_dir(profile) / "evaluations"
+    return {"models": {str(p.resolve()) for p in artifacts_dir(profile).glob("*.safetensors")},
+            "evaluations": {str(p.resolve()) for p in evaluations.glob("*.json")}}
+
+
+def _read_work(reads) -> dict[str, set[str]]:
+    return {"models": {p for p in reads if p.endswith(".safetensors")},
+            "evaluations": {p for p in reads if f"{os.sep}evaluations{os.sep}" in p and p.endswith(".json")}}
+
+
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}" if n == 1 else f"{n} {what}s"
+
+
+def _what_it_will_use(stem: str, book_dir: Path, now: dict) -> str:
+    """What a chapter is about to train or reuse, going by what its last run here read."""
+    try:
+        last = _read_work(read_json(_stamp_path(stem, book_dir))["inputs"]["reads"])
+    except (FileNotFoundError, ArtifactError, KeyError, TypeError):
+        return "no earlier run in this book: it trains and plays what it needs"
+    have = {kind: len(last[kind] & now[kind]) for kind in last}
+    return (f"its last run read {_count(len(last['models']), 'trained model')} ({have['models']} here to reuse) "
+            f"and {_count(len(last['evaluations']), 'evaluation')} ({have['evaluations']} here)")
+
+
+def _what_it_did(stem: str, book_dir: Path, before: dict, after: dict) -> str:
+    """What a chapter's run trained and played, and what it reused of what was there before."""
+    read = _read_work(read_json(_stamp_path(stem, book_dir))["inputs"]["reads"])
+    made = {kind: len(after[kind] - before[kind]) for kind in after}
+    reused = {kind: len(read[kind] & before[kind]) for kind in read}
+    return (f"{_count(made['models'], 'model')} trained, {reused['models']} reused; "
+            f"{_count(made['evaluations'], 'evaluation')} played, {reused['evaluations']} reused")
 
 
 def write_status_page(book_dir: str | os.PathLike = BOOK_DIR) -> Path:
