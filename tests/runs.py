@@ -58,3 +58,13 @@ def files(root: Path, pattern: str) -> list[Path]:
 def without_progress(text: str) -> str:
     """A run's stderr without its progress lines (what it said besides)."""
     return "\n".join(line for line in text.splitlines() if " cells done, " not in line)
+
+
+def untimed(obj):
+    """A JSON record without its measured times (``*seconds*``, ``*_ms*``, ``written``): what two runs
+    of the same work must agree on."""
+    if isinstance(obj, dict):
+        return {k: untimed(v) for k, v in obj.items() if "seconds" not in k and "_ms" not in k and k != "written"}
+    if isinstance(obj, list):
+        return [untimed(v) for v in obj]
+    return obj

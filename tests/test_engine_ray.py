@@ -20,6 +20,7 @@ import time
 from pathlib import Path
 
 from conftest import head_nodes, own_processes, start_ray_head
+from runs import untimed
 
 CHAPTER = "08_lunar_lander"
 
@@ -87,15 +88,6 @@ def _interrupt_while_tasks_run(tmp_path: Path, env: dict, address: str) -> None:
     assert _running_tasks(marker) == [], "the head still runs the interrupted command's tasks"
 
 
-def _timeless(obj):
-    """A JSON record without its measured times (they differ from run to run)."""
-    if isinstance(obj, dict):
-        return {k: _timeless(v) for k, v in obj.items() if "seconds" not in k and k != "written"}
-    if isinstance(obj, list):
-        return [_timeless(v) for v in obj]
-    return obj
-
-
 def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_a_serial_run_does(ray_head, tmp_path):
     """... also when one of its tasks' workers is killed while it runs (Ray runs the task again), and
     after an earlier run into the same data folder was interrupted by Ctrl-C while its tasks ran."""
@@ -128,8 +120,8 @@ def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_a_serial_run_does(
     records = sorted(p.name for p in art[serial].glob("*.json"))  # model records and choices
     assert sorted(p.name for p in art[ray].glob("*.json")) == records
     for name in records:
-        assert _timeless(json.loads((art[ray] / name).read_text())) == \
-            _timeless(json.loads((art[serial] / name).read_text())), name
+        assert untimed(json.loads((art[ray] / name).read_text())) == \
+            untimed(json.loads((art[serial] / name).read_text())), name
 
     # the same verdicts on the same intervals
     def ledger(run):

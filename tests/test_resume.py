@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from runs import files, kill_when, none_left, start, stderr, without_progress
+from runs import files, kill_when, none_left, start, stderr, untimed, without_progress
 
 pytestmark = pytest.mark.notebooks
 
@@ -17,22 +17,13 @@ KILLED = "03_dkrc_control"
 paper's DKRC), chooses among candidates and plays evaluation games (kept in the evaluation cache)."""
 
 
-def _untimed(obj):
-    """A JSON record without its measured times (``*seconds*``, ``*_ms*``, ``written``)."""
-    if isinstance(obj, dict):
-        return {k: _untimed(v) for k, v in obj.items() if "seconds" not in k and "_ms" not in k and k != "written"}
-    if isinstance(obj, list):
-        return [_untimed(v) for v in obj]
-    return obj
-
-
 def _outcome(data: Path) -> dict:
     """The models (bytes), evaluations and ledger rows (without times) of the killed chapter's data."""
     quick = data / "results" / "quick"
     rows = json.loads((quick / "ledger" / f"{KILLED}.json").read_text())["rows"]
     return {
         "models": {p.name: p.read_bytes() for p in files(data / "artifacts", "*.safetensors")},
-        "evaluations": {p.name: _untimed(json.loads(p.read_text())["result"])  # its key hashes model records,
+        "evaluations": {p.name: untimed(json.loads(p.read_text())["result"])  # its key hashes model records,
                         for p in files(quick / "evaluations", "*.json")},  # whose training times differ
         "ledger": [(r["claim_id"], r["method"], r["verdict"], r["parts"], r["intervals"]) for r in rows],
     }

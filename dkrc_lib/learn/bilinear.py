@@ -317,7 +317,7 @@ def _multi_step_loss(z, data_u, M_fit, steps, cfg, starts, d):
     for k in range(steps):
         predicted.append(_step(A, B, N, predicted[-1], u_win[:, k]))
     err = (torch.stack(predicted[1:], 1) - z_win[:, 1:]) ** 2  # (E, steps, n)
-    return (err[..., :d].sum(-1).mean() + cfg.lift_weight * err[..., d:].sum(-1).mean())
+    return err[..., :d].sum(-1).mean() + cfg.lift_weight * err[..., d:].sum(-1).mean()
 
 
 def init_seed(seed: int, candidate: int) -> int:
