@@ -99,10 +99,14 @@ def test_the_settling_time_is_two_sided():
 
 def test_the_strategy_claims():
     for claim in ("similar-strategies", "ddpg-faster-right", "ddpg-smaller-torque"):
-        assert verdicts_of(V.most_games(claim, iv(0.76, 1)), V.most_games(claim, iv(0, 0.2)),
-                           V.most_games(claim, iv(0.3, 0.7))) == ["reproduced", "not reproduced", "inconclusive"]
+        enough = int(V.threshold(claim, "min_games"))
+        assert verdicts_of(V.most_games(claim, iv(0.76, 1), enough), V.most_games(claim, iv(0, 0.2), enough),
+                           V.most_games(claim, iv(0.3, 0.7), enough)) == ["reproduced", "not reproduced", "inconclusive"]
+        # too few games where both succeed, none, or one seed's: the comparison cannot be made
+        assert verdicts_of(V.most_games(claim, iv(0.9, 1), enough - 1), V.most_games(claim, None, 0),
+                           V.most_games(claim, Interval(0.95, 0.9, 1, 1, 50, "bootstrap"), 50)) == ["inconclusive"] * 3
     with pytest.raises(ValueError, match="most_games judges"):
-        V.most_games("energy-lower", iv(0, 1))
+        V.most_games("energy-lower", iv(0, 1), 50)
     assert verdicts_of(V.dkrc_exact_upright(iv(0.95, 1), iv(0.0, 0.005)), V.dkrc_exact_upright(iv(0.95, 1), iv(0.02, 0.03)),
                        V.dkrc_exact_upright(iv(0, 0.05), None), V.dkrc_exact_upright(iv(0.74, 1), iv(0.0, 0.005))) == [
         "reproduced", "partly", "not reproduced", "inconclusive"]
@@ -114,10 +118,18 @@ def test_the_strategy_claims():
                        V.dkrc_less_training(iv(0, 0.06), iv(-0.5, -0.2), 60000, 50000),
                        V.dkrc_less_training(iv(0.78, 1), iv(0.3, 0.9), 2000, 50000)) == [
         "reproduced", "partly", "not reproduced", "inconclusive"]
-    assert verdicts_of(V.deployment_patterns(iv(1.11, 1.14)), V.deployment_patterns(iv(0.8, 1.0)),
-                       V.deployment_patterns(iv(1.0, 1.2))) == ["reproduced", "not reproduced", "inconclusive"]
-    assert verdicts_of(V.energy_lower(iv(-0.5, -0.1)), V.energy_lower(iv(0.1, 0.5)), V.energy_lower(iv(-0.14, 0.64))) == [
-        "reproduced", "not reproduced", "inconclusive"]
+    n = 100  # deployment games where both end upright
+    assert verdicts_of(V.deployment_patterns(iv(1.11, 1.14), n), V.deployment_patterns(iv(0.8, 1.0), n),
+                       V.deployment_patterns(iv(1.0, 1.2), n)) == ["reproduced", "not reproduced", "inconclusive"]
+    low, high, open_ = iv(-0.5, -0.1), iv(0.1, 0.5), iv(-0.14, 0.64)
+    assert verdicts_of(V.energy_lower(low, low, n), V.energy_lower(high, high, n), V.energy_lower(open_, open_, n),
+                       V.energy_lower(high, low, n)) == ["reproduced", "not reproduced", "inconclusive", "partly"]
+    for claim, rule in (("deployment-patterns", lambda x, g: V.deployment_patterns(x, g)),
+                        ("energy-lower", lambda x, g: V.energy_lower(x, x, g))):
+        # no game where both succeed (a method that fails every game), or too few: no comparison
+        few = int(V.threshold(claim, "min_games")) - 1
+        assert verdicts_of(rule(None, 0), rule(iv(1.5, 2.0) if claim != "energy-lower" else low, few)) == \
+            ["inconclusive"] * 2, claim
 
 
 def test_a_part_on_the_games_of_one_seed_is_not_decided():

@@ -207,12 +207,22 @@ def dkrc_exact_upright(upright: Interval, final_angle: Interval | None) -> Judge
                     "exactly upright": exact})
 
 
-def most_games(claim_id: str, share: Interval) -> Judgement:
+def most_games(claim_id: str, share: Interval | None, games: int) -> Judgement:
     """``similar-strategies``, ``ddpg-faster-right``, ``ddpg-smaller-torque``: the share of the games
-    for which the statement holds is above ``most``."""
+    for which the statement holds is above ``most``.
+
+    The statements say how two methods succeed (the way they swing up, how soon, with how much
+    torque), so ``share`` is measured on the ``games`` where both do what is compared (both end
+    upright; for ``ddpg-faster-right`` both settle): a game one method loses counts neither way.
+    Fewer than ``min_games`` such games (None: no game), or games of fewer than :data:`MIN_SEEDS`
+    training seeds: the comparison cannot be made, and the part is inconclusive."""
     if claim_id not in ("similar-strategies", "ddpg-faster-right", "ddpg-smaller-torque"):
         raise ValueError(f"most_games judges a claim of most games, not {claim_id!r}")
-    return judge(**{"in most games": U.compare(share, threshold(claim_id, "most"))})
+    if share is None or games < threshold(claim_id, "min_games"):
+        outcome = U.Outcome("inconclusive")
+    else:
+        outcome = _on_subset(share, lambda iv: U.compare(iv, threshold(claim_id, "most")))
+    return judge(**{"in most games": outcome})
 
 
 def ddpg_not_exact(ddpg_final: Interval | None, offset: Interval | None) -> Judgement:
@@ -233,14 +243,33 @@ def dkrc_less_training(success: Interval, lead: Interval, dkrc_samples: int, ddp
                     "from fewer samples": _holds(dkrc_samples < ddpg_samples)})
 
 
-def deployment_patterns(cells_ratio: Interval) -> Judgement:
-    """DKRC's deployment games visit more than ``more_diverse`` times as many grid cells as DDPG's."""
-    return judge(**{"more diverse": U.compare(cells_ratio, threshold("deployment-patterns", "more_diverse"))})
+def _enough(claim_id: str, interval: Interval | None, games: int, outcome) -> str:
+    """A part measured on the games where both methods succeed: inconclusive with no such game,
+    fewer than the claim's ``min_games``, or games of fewer than :data:`MIN_SEEDS` seeds."""
+    if interval is None or games < threshold(claim_id, "min_games"):
+        return U.Outcome("inconclusive")
+    return _on_subset(interval, outcome)
 
 
-def energy_lower(difference: Interval) -> Judgement:
-    """DKRC's mean energy (the paper's term, as written) minus DDPG's is below 0."""
-    return judge(**{"lower energy": U.compare(difference, 0.0, higher=False)})
+def deployment_patterns(cells_ratio: Interval | None, games: int) -> Judgement:
+    """DKRC's deployment games visit more than ``more_diverse`` times as many grid cells as DDPG's,
+    on the ``games`` both end upright (a game that wanders because it fails is no pattern of a
+    strategy; fewer than ``min_games``: inconclusive)."""
+    more = threshold("deployment-patterns", "more_diverse")
+    return judge(**{"more diverse": _enough("deployment-patterns", cells_ratio, games,
+                                            lambda iv: U.compare(iv, more))})
+
+
+def energy_lower(written: Interval | None, mechanical: Interval | None, games: int) -> Judgement:
+    """DKRC's mean energy minus DDPG's is below 0, on the ``games`` both end upright (a game that
+    stays low because it fails counts neither way; fewer than ``min_games``: inconclusive), in each
+    of the claim's two readings: the paper's term as written (1/2 thetadot^2 + cos theta + u) and
+    the mechanical energy it plausibly means."""
+    def lower(iv):
+        return U.compare(iv, 0.0, higher=False)
+
+    return judge(**{"lower energy (the paper's term)": _enough("energy-lower", written, games, lower),
+                    "lower mechanical energy": _enough("energy-lower", mechanical, games, lower)})
 
 
 # chapter 6: noise

@@ -216,7 +216,8 @@ class StartOutcomes:
     right_starts: tuple[str, ...]
     """The starts on the right side (negative initial angle)."""
     first_sooner_right: np.ndarray
-    """Per right-side start: ``first`` settles sooner (a method that never settles is never sooner)."""
+    """Per right-side start: ``first`` settles sooner (False where either does not settle: see
+    :attr:`both_settle_right`)."""
     first_less_torque: np.ndarray
     """Per start: ``first`` spends the smaller mean ``|u|``."""
     final_theta: dict
@@ -225,6 +226,15 @@ class StartOutcomes:
     """Per method, per start: the final ``|u|`` (N m)."""
     upright: dict
     """Per method, per start: the game is a success (the book's one success test, :attr:`Game.success`)."""
+    both_settle_right: np.ndarray
+    """Per right-side start: both methods settle, so that which is sooner is a measurement."""
+
+    @property
+    def both_upright(self) -> np.ndarray:
+        """Per start: both games are successes, the games on which a statement about how two
+        methods succeed (winding, torque, exactness) is measured: a game that one method loses
+        counts neither for nor against such a statement."""
+        return self.upright[self.first] & self.upright[self.second]
 
 
 def start_outcomes(table: pd.DataFrame, first: str, second: str, right_starts) -> StartOutcomes:
@@ -245,8 +255,9 @@ def start_outcomes(table: pd.DataFrame, first: str, second: str, right_starts) -
 
     Notes
     -----
-    A settling time is ``nan`` when a method does not settle; it counts as later than
-    any time, so a method that settles is sooner than one that does not.
+    A settling time is ``nan`` when a method does not settle; "sooner" is then no measurement
+    (``first_sooner_right`` is False there and :attr:`StartOutcomes.both_settle_right` says where it
+    is one): a method that fails never makes the other the faster.
     """
     methods = set(table.index.get_level_values("method"))
     for m in (first, second):
@@ -258,8 +269,9 @@ def start_outcomes(table: pd.DataFrame, first: str, second: str, right_starts) -
     unknown = [s for s in right_starts if s not in wide.index]
     if unknown:
         raise ValueError(f"right_starts {unknown} are not starts of the table")
-    settle = wide["settles at (s)"].fillna(np.inf)
-    sooner = settle.loc[list(right_starts), first] < settle.loc[list(right_starts), second]
+    settle = wide["settles at (s)"].loc[list(right_starts)]
+    both_settle = settle[first].notna() & settle[second].notna()
+    sooner = both_settle & (settle[first] < settle[second])
     final = {m: wide[("final |theta| (rad)", m)].to_numpy(float) for m in (first, second)}
     return StartOutcomes(
         first=first,
@@ -272,6 +284,7 @@ def start_outcomes(table: pd.DataFrame, first: str, second: str, right_starts) -
         final_theta=final,
         final_u={m: wide[("final |u| (N m)", m)].to_numpy(float) for m in (first, second)},
         upright={m: wide[("success", m)].to_numpy(bool) for m in (first, second)},
+        both_settle_right=both_settle.to_numpy(bool),
     )
 
 
