@@ -132,6 +132,13 @@ def test_the_strategy_claims():
             ["inconclusive"] * 2, claim
 
 
+def test_ddpg_is_deterministic_only_when_every_replay_is_the_same_game():
+    every = Interval(1.0, 1.0, 1.0, 10, 5, "bootstrap")
+    all_but_one = Interval(0.98, 0.94, 1.0, 10, 5, "bootstrap")
+    assert verdicts_of(V.ddpg_deterministic(every), V.ddpg_deterministic(all_but_one),
+                       V.ddpg_deterministic(iv(0, 0))) == ["reproduced", "not reproduced", "not reproduced"]
+
+
 def test_a_part_on_the_games_of_one_seed_is_not_decided():
     one_seed = Interval(-0.097, -0.097, -0.097, 1, 1, "bootstrap")  # the one game both end upright
     assert V.ddpg_not_exact(iv(0.05, 0.09), one_seed).parts["larger than DKRC's"] == "inconclusive"

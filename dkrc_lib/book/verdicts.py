@@ -25,7 +25,7 @@ from ..evaluate.uncertainty import Interval
 __all__ = ["Judgement", "threshold", "judge", "undecided", "el_eom", "zoh_matrices", "torque_one_move", "pcc_printed",
            "pcc_learned", "dkrc_b_matrix", "dkrc_samples", "all_starts", "dkrc_exact_upright",
            "mpc_plan_followed", "el_mpc_range", "dkrc_vs_el_time", "most_games", "ddpg_not_exact",
-           "dkrc_less_training", "deployment_patterns", "energy_lower", "robust_noise", "lunar_lander",
+           "dkrc_less_training", "ddpg_deterministic", "deployment_patterns", "energy_lower", "robust_noise", "lunar_lander",
            "lander_plan_followed", "RULES", "MIN_SEEDS", "METHODS", "LANDER_METHODS"]
 
 
@@ -251,6 +251,14 @@ def _enough(claim_id: str, interval: Interval | None, games: int, outcome) -> st
     return _on_subset(interval, outcome)
 
 
+def ddpg_deterministic(identical: Interval) -> Judgement:
+    """DDPG "is indeed deterministic": its greedy policy, replaying a start, plays the same game
+    (``identical``: the share of replays whose states and actions equal the first game's, every
+    bit). An exact claim: one replay that differs disproves it, so the part holds only when every
+    replay is identical."""
+    return judge(**{"the same game from the same start": _holds(identical.low == 1.0)})
+
+
 def deployment_patterns(cells_ratio: Interval | None, games: int) -> Judgement:
     """DKRC's deployment games visit more than ``more_diverse`` times as many grid cells as DDPG's,
     on the ``games`` both end upright (a game that wanders because it fails is no pattern of a
@@ -308,7 +316,7 @@ RULES = {
     "dkrc-all-starts": all_starts, "dkrc-exact-upright": dkrc_exact_upright, "mpc-plan-followed": mpc_plan_followed,
     "el-mpc-range": el_mpc_range, "dkrc-vs-el-time": dkrc_vs_el_time, "ddpg-all-starts": all_starts,
     "similar-strategies": most_games, "ddpg-faster-right": most_games, "ddpg-smaller-torque": most_games,
-    "ddpg-not-exact": ddpg_not_exact, "dkrc-less-training": dkrc_less_training,
+    "ddpg-not-exact": ddpg_not_exact, "dkrc-less-training": dkrc_less_training, "ddpg-deterministic": ddpg_deterministic,
     "deployment-patterns": deployment_patterns, "energy-lower": energy_lower, "robust-noise": robust_noise,
     "lunar-lander": lunar_lander, "lander-plan-followed": lander_plan_followed,
 }
