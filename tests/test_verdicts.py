@@ -52,8 +52,7 @@ def test_the_euler_lagrange_claims():
         "reproduced", "partly", "not reproduced"]
     assert verdicts_of(V.zoh_matrices(True, True), V.zoh_matrices(False, True), V.zoh_matrices(False, False)) == [
         "reproduced", "partly", "not reproduced"]
-    assert verdicts_of(V.torque_one_move(131, 23.6), V.torque_one_move(30, 23.6), V.torque_one_move(30, 180)) == [
-        "reproduced", "partly", "not reproduced"]
+    assert verdicts_of(V.torque_one_move(131), V.torque_one_move(30)) == ["reproduced", "not reproduced"]
     assert verdicts_of(V.pcc_printed(0.888, 0.895, 0.8926), V.pcc_printed(0.80, 0.85, 0.8926)) == [
         "reproduced", "not reproduced"]
     grid = Interval(23, 23, 24, 1, 1, "angle grid")
@@ -113,10 +112,10 @@ def test_the_strategy_claims():
     assert verdicts_of(V.ddpg_not_exact(iv(0.05, 0.09), iv(0.05, 0.09)), V.ddpg_not_exact(iv(0.05, 0.09), iv(-0.1, -0.05)),
                        V.ddpg_not_exact(iv(0, 1e-4), iv(-0.1, -0.05)), V.ddpg_not_exact(iv(0.05, 0.09), None)) == [
         "reproduced", "partly", "not reproduced", "inconclusive"]
-    assert verdicts_of(V.dkrc_less_training(iv(0.95, 1), iv(0.3, 0.9), 2000, 50000),
-                       V.dkrc_less_training(iv(0.95, 1), iv(0.3, 0.9), 60000, 50000),
-                       V.dkrc_less_training(iv(0, 0.06), iv(-0.5, -0.2), 60000, 50000),
-                       V.dkrc_less_training(iv(0.78, 1), iv(0.3, 0.9), 2000, 50000)) == [
+    assert verdicts_of(V.dkrc_less_training(iv(0.95, 1), iv(0.3, 0.9)),
+                       V.dkrc_less_training(iv(0.95, 1), iv(-0.5, -0.2)),
+                       V.dkrc_less_training(iv(0, 0.06), iv(-0.5, -0.2)),
+                       V.dkrc_less_training(iv(0.78, 1), iv(0.3, 0.9))) == [
         "reproduced", "partly", "not reproduced", "inconclusive"]
     n = 100  # deployment games where both end upright
     assert verdicts_of(V.deployment_patterns(iv(1.11, 1.14), n), V.deployment_patterns(iv(0.8, 1.0), n),

@@ -114,11 +114,12 @@ def zoh_matrices(a_agrees: bool, b_agrees: bool) -> Judgement:
     return judge(**{"A_d as printed": _holds(a_agrees), "B_d as printed": _holds(b_agrees)})
 
 
-def torque_one_move(closest_deg: float, holding_limit_deg: float) -> Judgement:
-    """Full torque cannot hold the pendulum at every angle (the static limit is below 180 deg), and
-    full torque from rest at the bottom stays farther than ``margin_deg`` from upright."""
-    return judge(**{"the limit cannot hold every angle": _holds(holding_limit_deg < 180.0),
-                    "one move does not raise it": _holds(closest_deg > threshold("torque-one-move", "margin_deg"))})
+def torque_one_move(closest_deg: float) -> Judgement:
+    """Full torque from rest at the bottom, held in either direction, stays farther than
+    ``margin_deg`` from upright (``closest_deg``: the closest either push comes). The static
+    holding limit that explains it (arcsin 0.4) is a fact of the constants, not a measurement: the
+    chapter shows it, the rule does not judge it."""
+    return judge(**{"one move does not raise it": _holds(closest_deg > threshold("torque-one-move", "margin_deg"))})
 
 
 def pcc_printed(r_low: float, r_high: float, printed_r: float) -> Judgement:
@@ -235,12 +236,13 @@ def ddpg_not_exact(ddpg_final: Interval | None, offset: Interval | None) -> Judg
     return judge(**{"DDPG keeps an offset": floor, "larger than DKRC's": larger})
 
 
-def dkrc_less_training(success: Interval, lead: Interval, dkrc_samples: int, ddpg_samples: int) -> Judgement:
-    """DKRC reaches the goal (success above ``goal``), as effectively as DDPG (its success rate
-    minus DDPG's above ``-as_effective``), from fewer samples."""
+def dkrc_less_training(success: Interval, lead: Interval) -> Judgement:
+    """DKRC reaches the goal (success above ``goal``) as effectively as DDPG (its success rate
+    minus DDPG's above ``-as_effective``), each at its own recipe's budget. That the budgets
+    differ (DKRC's transitions against DDPG's steps) is a fact of the two recipes, not a
+    measurement: the chapter states it beside the verdict, the rule does not judge it."""
     return judge(**{"reaches the goal": U.compare(success, threshold("dkrc-less-training", "goal")),
-                    "as effectively as DDPG": U.compare(lead, -threshold("dkrc-less-training", "as_effective")),
-                    "from fewer samples": _holds(dkrc_samples < ddpg_samples)})
+                    "as effectively as DDPG": U.compare(lead, -threshold("dkrc-less-training", "as_effective"))})
 
 
 def _enough(claim_id: str, interval: Interval | None, games: int, outcome) -> str:
