@@ -14,10 +14,10 @@ from .config import check_int
 from .evaluate.metrics import mean_ci
 from .evaluate.rollouts import EVAL_SEED, evaluate
 from .paths import results_dir
-from .profiles import DEV_SEED, get_profile
+from .profiles import DEV_SEED, TUNING_SEED, get_profile
 from .workers import run as run_in_workers
 
-__all__ = ["DEV_SEED", "code_key", "cache_key", "evaluate_all", "evaluate_controllers", "seed_games", "summarise"]
+__all__ = ["DEV_SEED", "TUNING_SEED", "code_key", "cache_key", "evaluate_all", "evaluate_controllers", "seed_games", "summarise"]
 
 _GAMES = "dkrc_lib.evaluate.rollouts"
 """The module that plays and summarises the games of an evaluation."""

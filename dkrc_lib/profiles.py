@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from .config import Config, check_choice, check_int
 
-__all__ = ["Profile", "PROFILES", "DEV_SEED", "SEED_GROUPS", "WIDE_SEEDS", "get_profile", "profile_names"]
+__all__ = ["Profile", "PROFILES", "DEV_SEED", "TUNING_SEED", "SEED_GROUPS", "WIDE_SEEDS", "get_profile", "profile_names"]
 
 
 @dataclass(frozen=True)
@@ -162,6 +162,12 @@ DEV_SEED = 0
 controllers were developed on): the book's choices (the ablation, the horizon study, the planner's
 settings, which candidate model a training seed keeps) are made on them, never on the evaluation
 games of :data:`~dkrc_lib.evaluate.rollouts.EVAL_SEED` that the verdicts rest on."""
+
+TUNING_SEED = DEV_SEED + 1
+"""Seed of the development games of the book's tuning tables (the ablations, the horizon study,
+the Kalman filter's setting): starts that no choice among candidate models plays (those play the
+games of :data:`DEV_SEED`), so that no row of a tuning table scores a model on the games that
+chose it, and none are evaluation games."""
 
 SEED_GROUPS = {
     "verdict": "controllers whose verdicts compare them with a threshold or with each other "

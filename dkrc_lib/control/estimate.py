@@ -30,10 +30,11 @@ CANDIDATES = {
 """The pendulum filter's variances tried (process: every coordinate; reading: cos, sin, thdot):
 (cos, sin) trusted, the velocity (read up to 40% low) trusted little."""
 CHOSEN = "W 1e-4, V (1e-4, 1e-4, 4)"
-"""The candidate ``dkrc-mpc-kalman`` uses: chosen on the development games (``comparison.DEV_SEED``,
-30 games) of training seeds :data:`DEV_TRAIN_SEEDS`, under the paper's noise and one ratio per
-component, as the candidate with the highest success rate, then the highest mean return;
-chapter 7 plays that choice again."""
+"""The candidate ``dkrc-mpc-kalman`` uses by default (the command line, a sweep): chosen on
+development games of training seeds :data:`DEV_TRAIN_SEEDS`, under the paper's noise and one ratio
+per component, as the candidate with the highest success rate, then the highest mean return.
+Chapter 7 makes that choice again on the tuning games (``comparison.TUNING_SEED``) of its own
+build's models, and its evaluation plays the candidate that choice keeps."""
 DEV_TRAIN_SEEDS = (0, 5)
 """Training seeds of the filter's choice: 0, and 5, the weakest under the paper's noise when the
 observation was read raw."""
