@@ -187,7 +187,7 @@ def dkrc_vs_el_time(settles: Interval, ratio: Interval | None, el_settles: bool,
     of settling times (None when no seed settles, or when the Euler-Lagrange MPC never does).
     """
     if ratio is None:
-        sooner = U.compare(settles, 0.5) if not el_settles else "fails"
+        sooner = U.compare(settles, threshold("dkrc-vs-el-time", "settle_share")) if not el_settles else "fails"
         about = "fails"  # no ratio, or one of zero: not the paper's
     else:
         tol = threshold("dkrc-vs-el-time", "ratio_tolerance")
