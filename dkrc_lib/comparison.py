@@ -11,7 +11,7 @@ from . import registry
 from .artifacts import ArtifactError, read_json, write_json
 from .codekeys import library
 from .config import check_int
-from .evaluate.metrics import mean_ci
+from .evaluate import uncertainty
 from .evaluate.rollouts import EVAL_SEED, evaluate
 from .paths import results_dir
 from .profiles import DEV_SEED, TUNING_SEED, get_profile
@@ -128,22 +128,26 @@ def seed_games(raw: dict, name: str, key: str = "successes") -> list:
 
 
 def summarise(frame: pd.DataFrame, raw: dict, optimum: float | None = None) -> pd.DataFrame:
-    """One row per controller: return (mean and 95% CI over all games of all seeds), the spread
-    of the per-seed means, success rate, return relative to the optimum, samples, time, ms/step."""
+    """One row per controller: the mean return over all games of all seeds and its 95% interval
+    over training seeds and games (the two-stage bootstrap of
+    :func:`~dkrc_lib.evaluate.uncertainty.mean_interval`: a rebuild that draws other training
+    seeds moves the mean within it, where an interval over the pooled games alone would be too
+    narrow), the spread of the per-seed means, success rate, return relative to the optimum,
+    samples, time, ms/step."""
     out = []
     for name, group in frame.groupby("controller", sort=False):
-        returns = np.concatenate([raw[(name, s)]["returns"] for s in group["train seed"]])
+        per_seed = [raw[(name, s)]["returns"] for s in group["train seed"]]
         succ = np.concatenate([raw[(name, s)]["successes"] for s in group["train seed"]])
-        mean, half = mean_ci(returns)
+        iv = uncertainty.mean_interval(per_seed)
         seed_means = group["mean return"].to_numpy()
         out.append({
             "controller": name,
             "seeds": len(group),
-            "mean return": mean,
-            "95% CI": half,
+            "mean return": iv.estimate,
+            "95% interval (seeds x games)": f"[{iv.low:.1f}, {iv.high:.1f}]",
             "seed means (min to max)": f"{seed_means.min():.0f} to {seed_means.max():.0f}" if len(group) > 1 else "",
             "success rate": succ.mean(),
-            "vs optimum": (mean / optimum) if optimum else np.nan,
+            "vs optimum": (iv.estimate / optimum) if optimum else np.nan,
             "train samples": int(group["train samples"].iloc[0]),
             "train seconds": float(group["train seconds"].mean()),
             "median ms/step": float(group["median ms/step"].median()),

@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from dkrc_lib import comparison, registry
-from dkrc_lib.evaluate import metrics
+from dkrc_lib.evaluate import metrics, uncertainty
 
 
 @pytest.fixture
@@ -107,8 +107,11 @@ def test_summarise_pools_the_games_of_every_seed():
            ("a", 1): {"returns": np.array([-20.0, -20.0]), "successes": np.array([False, False])},
            ("b", 0): {"returns": np.array([-5.0, -5.0]), "successes": np.array([True, True])}}
     out = comparison.summarise(frame, raw, optimum=-5.0)
-    mean, half = metrics.mean_ci([-9.0, -11.0, -20.0, -20.0])
-    assert out.loc["a", "mean return"] == mean == -15.0 and out.loc["a", "95% CI"] == pytest.approx(half)
+    iv = uncertainty.mean_interval([[-9.0, -11.0], [-20.0, -20.0]])  # over seeds, then games
+    assert out.loc["a", "mean return"] == iv.estimate == -15.0
+    assert out.loc["a", "95% interval (seeds x games)"] == f"[{iv.low:.1f}, {iv.high:.1f}]"
+    # it resamples the training seeds: an all-seed-1 draw is a mean of -20, an all-seed-0 one -10
+    assert iv.low == pytest.approx(-20.0) and -11.0 <= iv.high <= -9.0
     assert out.loc["a", "success rate"] == 0.25 and out.loc["a", "seeds"] == 2
     assert out.loc["a", "seed means (min to max)"] == "-20 to -10" and out.loc["b", "seed means (min to max)"] == ""
     assert out.loc["a", "vs optimum"] == 3.0 and out.loc["b", "vs optimum"] == 1.0
