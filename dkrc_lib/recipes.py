@@ -23,8 +23,11 @@ __all__ = ["DKRC_VARIANTS", "BILINEAR_VARIANTS", "LANDER_BILINEAR", "dkrc_config
 DKRC_VARIANTS = {
     "faithful": {},
     "state-kept": {"keep_state": True, "pred_steps": 10, "pred_weight": 1.0},
+    "no-l2": {"rank_weight": 0.0, "norm_weight": 0.0},
 }
-"""Model variants: the paper's method, and the state kept in the lift with a 10-step prediction loss."""
+"""Model variants: the paper's method, the state kept in the lift with a 10-step prediction loss,
+and the paper's method without its second loss L2 (the claim that L2 makes the lifted pair
+controllable is measured against it)."""
 BILINEAR_VARIANTS = {"bilinear": {}, "linear": {"form": "linear"}}
 """Global lifted models of dkrc-mpc: bilinear in the input, and its linear ablation."""
 LANDER_BILINEAR = {"lift_dim": 8, "hidden": (32, 32)}

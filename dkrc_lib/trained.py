@@ -14,6 +14,7 @@ model                      what it is
 =========================  ==========================================================================
 ``dkrc-faithful``          the paper's DKRC: learned lift, lifted linear model by least squares
 ``dkrc-state-kept``        DKRC with the state kept in the lift and a 10-step prediction loss
+``dkrc-no-l2``             the paper's DKRC trained without its second loss L2 (chapter 2's check of it)
 ``bilinear``               dkrc-mpc's global lifted model, bilinear in the torque
 ``linear``                 the same lift and training with a linear model (its ablation)
 ``ddpg``                   the paper's DDPG (its table's hyperparameters)
@@ -105,6 +106,9 @@ MODELS: dict[str, ModelSpec] = {
     "dkrc-state-kept": ModelSpec("DKRC, state kept in the lift, 10-step loss", "pendulum",
                                  _lifted(recipes.dkrc_config, "state-kept"), f"{_DKRC}:DKRCModel",
                                  f"{_DKRC}:train_dkrc", _LIFTED),
+    "dkrc-no-l2": ModelSpec("the paper's DKRC trained without its second loss L2 (rank and norms)", "pendulum",
+                            _lifted(recipes.dkrc_config, "no-l2"), f"{_DKRC}:DKRCModel",
+                            f"{_DKRC}:train_dkrc", _LIFTED),
     "bilinear": ModelSpec("dkrc-mpc's global lifted model, bilinear in the torque", "pendulum",
                           _bilinear("bilinear"), f"{_BILINEAR}:BilinearModel",
                           f"{_BILINEAR}:train_bilinear", (*_LIFTED, "candidate")),

@@ -42,7 +42,8 @@ def test_ledger_round_trip_and_report(data_dir):
     assert list(led.frame()["claim_id"]) == ["el-eom", "pcc-printed"]
     frame = ledger.report_frame("quick")
     # every claim in the registry's order, once per method it is judged on
-    expected = [c["id"] for c in paper.claims() for _ in (ledger.METHODS if c.get("methods") else [None])]
+    expected = [c["id"] for c in paper.claims()
+                for _ in ([m for m in ledger.METHODS if m in c["methods"]] if c.get("methods") else [None])]
     assert list(frame["id"]) == expected
     by_id = frame.set_index("id")
     assert by_id.loc["el-eom", "verdict"] == "reproduced" and by_id.loc["el-eom", "evidence"] == "01_euler_lagrange"

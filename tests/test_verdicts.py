@@ -22,8 +22,8 @@ def test_every_claim_has_a_rule_and_its_thresholds_say_why():
     for c in paper.claims():
         for name, t in c["thresholds"].items():
             assert isinstance(t["value"], (int, float)) and len(t["reason"]) > 20, (c["id"], name)
-        if "methods" in c:
-            assert set(c["methods"]) == {"paper", "working"}, c["id"]
+        if "methods" in c:  # both, or the paper's alone (a part of its recipe the working one lacks)
+            assert set(c["methods"]) in ({"paper", "working"}, {"paper"}), c["id"]
     assert V.threshold("dkrc-samples", "success") == 0.9
     with pytest.raises(KeyError, match="claim 'dkrc-samples' has no threshold 'margin'"):
         V.threshold("dkrc-samples", "margin")
@@ -129,6 +129,13 @@ def test_the_strategy_claims():
         few = int(V.threshold(claim, "min_games")) - 1
         assert verdicts_of(rule(None, 0), rule(iv(1.5, 2.0) if claim != "energy-lower" else low, few)) == \
             ["inconclusive"] * 2, claim
+
+
+def test_l2_controllable_needs_every_seed_controllable_and_more_so_than_without_l2():
+    every, one_fails = Interval(1.0, 1.0, 1.0, 10, 1, "bootstrap"), Interval(0.9, 0.7, 1.0, 10, 1, "bootstrap")
+    assert verdicts_of(V.l2_controllable(every, iv(0.5, 2.0)), V.l2_controllable(every, iv(-1.0, -0.2)),
+                       V.l2_controllable(one_fails, iv(-1.0, -0.2)), V.l2_controllable(every, iv(-0.5, 0.5))) == [
+        "reproduced", "partly", "not reproduced", "inconclusive"]
 
 
 def test_ddpg_is_deterministic_only_when_every_replay_is_the_same_game():

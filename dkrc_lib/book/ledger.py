@@ -126,8 +126,10 @@ METHODS = ("paper", "working")
 
 
 def report_frame(profile: str, chapters: list[str] | None = None) -> pd.DataFrame:
-    """The whole ledger: every claim of the registry, one row per method it is judged on (both
-    of :data:`METHODS` for a claim about a method, one row with ``method`` None otherwise), with
+    """The whole ledger: every claim of the registry, one row per method it is judged on (those
+    of :data:`METHODS` its entry names: both for a claim about a method, the paper's alone for a
+    claim about a part of the paper's recipe that the working method does not have; one row with
+    ``method`` None for a claim about no method), with
     what was recorded or "not yet tested"; a (claim, method) recorded by two chapters has a row
     for each."""
     recorded: dict[tuple, list[dict]] = {}
@@ -136,7 +138,7 @@ def report_frame(profile: str, chapters: list[str] | None = None) -> pd.DataFram
     out = []
     for c in paper.claims():
         methods = c.get("methods", {})
-        for method in (METHODS if methods else (None,)):
+        for method in ([m for m in METHODS if m in methods] if methods else (None,)):
             rows = recorded.get((c["id"], method)) or [
                 {"measured": "", "verdict": "not yet tested", "note": "", "chapter": None, "intervals": [],
                  "parts": {}, "undecided": []}

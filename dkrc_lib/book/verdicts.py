@@ -23,7 +23,7 @@ from ..evaluate import uncertainty as U
 from ..evaluate.uncertainty import Interval
 
 __all__ = ["Judgement", "threshold", "judge", "undecided", "el_eom", "zoh_matrices", "torque_one_move", "pcc_printed",
-           "pcc_learned", "dkrc_b_matrix", "dkrc_samples", "all_starts", "dkrc_exact_upright",
+           "pcc_learned", "l2_controllable", "dkrc_b_matrix", "dkrc_samples", "all_starts", "dkrc_exact_upright",
            "mpc_plan_followed", "el_mpc_range", "dkrc_vs_el_time", "most_games", "ddpg_not_exact",
            "dkrc_less_training", "ddpg_deterministic", "deployment_patterns", "energy_lower", "robust_noise", "lunar_lander",
            "lander_plan_followed", "RULES", "MIN_SEEDS", "METHODS", "LANDER_METHODS"]
@@ -136,6 +136,16 @@ def pcc_learned(r: Interval, r_identity: float) -> Judgement:
     dynamics."""
     return judge(**{"highly correlated": U.compare(r, threshold("pcc-learned", "high_r")),
                     "more than the identity": U.compare(r, r_identity + threshold("pcc-learned", "identity_margin"))})
+
+
+def l2_controllable(full_rank: Interval, gain: Interval) -> Judgement:
+    """The paper's lift gives a controllable pair (A, B): ``full_rank`` is the share of training
+    seeds whose controllability matrix has full numerical rank N (an exact claim, "ensures": it
+    holds only on every seed); and L2 is what makes it so: ``gain``, the log10 of the
+    controllability matrix's inverse condition number with L2 minus without it (the same lift,
+    data and seed trained without L2), lies above 0."""
+    return judge(**{"the lifted pair is controllable": _holds(full_rank.low == 1.0),
+                    "more controllable than without L2": U.compare(gain, 0.0)})
 
 
 def dkrc_b_matrix(authority_ratio: Interval, error: Interval) -> Judgement:
@@ -314,7 +324,7 @@ def lander_plan_followed(near_far: Interval | None, growth: Interval | None) -> 
 
 RULES = {
     "el-eom": el_eom, "zoh-matrices": zoh_matrices, "torque-one-move": torque_one_move, "pcc-printed": pcc_printed,
-    "pcc-learned": pcc_learned, "dkrc-b-matrix": dkrc_b_matrix, "dkrc-samples": dkrc_samples,
+    "pcc-learned": pcc_learned, "l2-controllable": l2_controllable, "dkrc-b-matrix": dkrc_b_matrix, "dkrc-samples": dkrc_samples,
     "dkrc-all-starts": all_starts, "dkrc-exact-upright": dkrc_exact_upright, "mpc-plan-followed": mpc_plan_followed,
     "el-mpc-range": el_mpc_range, "dkrc-vs-el-time": dkrc_vs_el_time, "ddpg-all-starts": all_starts,
     "similar-strategies": most_games, "ddpg-faster-right": most_games, "ddpg-smaller-torque": most_games,
