@@ -39,7 +39,7 @@ def test_the_controllers_judged_are_those_the_registry_names():
         if methods.get("paper", "").startswith(named["paper"] + " ") or methods.get("paper") == named["paper"]:
             judged += 1
             assert all(methods[m].split()[0] == named[m] for m in named), c["id"]
-    assert judged == 15  # every claim about a DKRC controller (not the lifts of chapter 2, not DDPG's own)
+    assert judged == 16  # every claim about a DKRC controller (not the lifts of chapter 2, not DDPG's own)
 
 
 def test_a_judgement_keeps_its_parts():
@@ -136,6 +136,14 @@ def test_l2_controllable_needs_every_seed_controllable_and_more_so_than_without_
     assert verdicts_of(V.l2_controllable(every, iv(0.5, 2.0)), V.l2_controllable(every, iv(-1.0, -0.2)),
                        V.l2_controllable(one_fails, iv(-1.0, -0.2)), V.l2_controllable(every, iv(-0.5, 0.5))) == [
         "reproduced", "partly", "not reproduced", "inconclusive"]
+
+
+def test_the_plans_outliers_near_0_and_pi_and_at_the_wrap():
+    there, spread, open_ = iv(1.5, 3.0), iv(0.4, 0.9), iv(0.7, 1.6)
+    assert verdicts_of(V.mpc_plan_outliers(there, there), V.mpc_plan_outliers(there, spread),
+                       V.mpc_plan_outliers(spread, spread), V.mpc_plan_outliers(open_, there),
+                       V.mpc_plan_outliers(there, None)) == [
+        "reproduced", "partly", "not reproduced", "inconclusive", "inconclusive"]
 
 
 def test_ddpg_is_deterministic_only_when_every_replay_is_the_same_game():

@@ -24,7 +24,7 @@ from ..evaluate.uncertainty import Interval
 
 __all__ = ["Judgement", "threshold", "judge", "undecided", "el_eom", "zoh_matrices", "torque_one_move", "pcc_printed",
            "pcc_learned", "l2_controllable", "dkrc_b_matrix", "dkrc_samples", "all_starts", "dkrc_exact_upright",
-           "mpc_plan_followed", "el_mpc_range", "dkrc_vs_el_time", "most_games", "ddpg_not_exact",
+           "mpc_plan_followed", "mpc_plan_outliers", "el_mpc_range", "dkrc_vs_el_time", "most_games", "ddpg_not_exact",
            "dkrc_less_training", "ddpg_deterministic", "deployment_patterns", "energy_lower", "robust_noise", "lunar_lander",
            "lander_plan_followed", "RULES", "MIN_SEEDS", "METHODS", "LANDER_METHODS"]
 
@@ -182,6 +182,20 @@ def mpc_plan_followed(gap: Interval) -> Judgement:
     return judge(**{"the plan is followed": U.compare(gap, threshold("mpc-plan-followed", "gap_bound"), higher=False)})
 
 
+def mpc_plan_outliers(near: Interval | None, wrap: Interval | None) -> Judgement:
+    """The plan's outliers (each seed's largest gaps) lie near 0 and pi, and at the discontinuity
+    of the paper's angle coordinate ([0, 2 pi) jumps at the upright, 0): in each region, the
+    outliers' share over the share of all replanning times there is above ``concentration``
+    (None: the games never enter the region, which decides nothing)."""
+    c = threshold("mpc-plan-outliers", "concentration")
+
+    def above(iv):
+        return U.Outcome("inconclusive") if iv is None else U.compare(iv, c)
+
+    return judge(**{"the outliers lie near 0 and pi": above(near),
+                    "they come from the angle's jump at the upright": above(wrap)})
+
+
 def el_mpc_range(basin_deg: Interval, paper_deg: float) -> Judgement:
     """The Euler-Lagrange MPC's range of starting angles (an interval: the angle grid's resolution)
     is the paper's within ``tolerance_deg`` (two-sided)."""
@@ -325,7 +339,7 @@ def lander_plan_followed(near_far: Interval | None, growth: Interval | None) -> 
 RULES = {
     "el-eom": el_eom, "zoh-matrices": zoh_matrices, "torque-one-move": torque_one_move, "pcc-printed": pcc_printed,
     "pcc-learned": pcc_learned, "l2-controllable": l2_controllable, "dkrc-b-matrix": dkrc_b_matrix, "dkrc-samples": dkrc_samples,
-    "dkrc-all-starts": all_starts, "dkrc-exact-upright": dkrc_exact_upright, "mpc-plan-followed": mpc_plan_followed,
+    "dkrc-all-starts": all_starts, "dkrc-exact-upright": dkrc_exact_upright, "mpc-plan-followed": mpc_plan_followed, "mpc-plan-outliers": mpc_plan_outliers,
     "el-mpc-range": el_mpc_range, "dkrc-vs-el-time": dkrc_vs_el_time, "ddpg-all-starts": all_starts,
     "similar-strategies": most_games, "ddpg-faster-right": most_games, "ddpg-smaller-torque": most_games,
     "ddpg-not-exact": ddpg_not_exact, "dkrc-less-training": dkrc_less_training, "ddpg-deterministic": ddpg_deterministic,
