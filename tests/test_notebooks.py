@@ -73,6 +73,53 @@ def test_a_build_killed_while_sphinx_writes_pages_builds_again(book):
     assert {p.stem for p in (index.parent / "chapters").glob("*.html")} == set(pipeline.chapters())
 
 
+DOWNLOADS = {"ledger", "head-to-head", "03-controllers", "05-ddpg-seeds", "06-every-controller", "07-noise",
+             "08-lander-controllers", "09-final-models"}
+"""Tables whose CSV the book must offer (among others): the ledger, the head-to-head and the
+tables the verdicts of chapters 3, 5, 6, 7, 8 and 9 rest on."""
+
+
+def _cells(row_html: str) -> list[str]:
+    return [re.sub(r"<[^>]+>|&nbsp;", "", c).strip() for c in re.findall(r"<t[hd][^>]*>(.*?)</t[hd]>", row_html, re.S)]
+
+
+@pytest.mark.book
+def test_every_table_offered_for_download_opens_in_pandas_and_is_the_table_on_its_page(book):
+    """Each link to a CSV file leads to a file of the built site that pandas reads, with a row for
+    each row of the page's table (the table the link captions, or the one just before it) and
+    that row's label among its values; the status page links the environment."""
+    import pandas as pd
+
+    html_dir = book / "_build" / "html"
+    if not (html_dir / "index.html").exists():
+        pipeline.build_book(book, strict=True)
+    found = set()
+    for page in sorted(html_dir.rglob("*.html")):
+        text = page.read_text()
+        for m in re.finditer(r'class="dkrc-download" href="([^"]+)"', text):
+            path = (page.parent / m.group(1)).resolve()
+            assert path.is_file() and path.is_relative_to(html_dir.resolve()), (page.name, m.group(1))
+            frame = pd.read_csv(path)
+            start = text.rfind("<table", 0, m.start())
+            body = re.search(r"<tbody>(.*?)</tbody>", text[start:text.find("</table>", start)], re.S).group(1)
+            rows = re.findall(r"<tr[^>]*>(.*?)</tr>", body, re.S)
+            if path.stem == "ledger":  # the page: a row per claim; the file: per claim and method
+                assert len(rows) == frame["id"].nunique() and all(i in body for i in frame["id"])
+                found.add(path.stem)
+                continue
+            assert len(rows) == len(frame), (path.name, len(rows), len(frame))
+            values = [{str(v) for v in r} for r in frame.astype(str).itertuples(index=False)]
+            for row, vals in zip(rows, values):
+                label = _cells(row)[0]
+                assert label == "" or label in vals or any(label in v for v in vals), (path.name, label)
+            found.add(path.stem)
+    assert DOWNLOADS <= found, DOWNLOADS - found
+    assert len(pd.read_csv(html_dir / "_static" / "downloads" / "ledger.csv")) == len(ledger.report_frame("quick"))
+    env = (html_dir / "_static" / "downloads" / "environment.txt").read_text()
+    assert 'href="_static/downloads/environment.txt"' in (html_dir / "status.html").read_text()
+    assert "processor:" in env and "torch==" in env and "numerics state:" in env
+
+
 @pytest.mark.book
 def test_book_builds_strictly_and_offline(book):
     index = pipeline.build_book(book, strict=True)

@@ -77,3 +77,23 @@ def test_the_seed_spread_has_a_row_per_controller_and_a_dot_per_seed():
     assert axes[0].get_xlabel() == "rate (%)"
     with pytest.raises(KeyError, match=r"no columns \['nope'\]"):
         plots.seed_spread(frame, "controller", [("nope", "x", 1)])
+
+
+def test_a_download_is_one_header_line_and_a_line_per_row_and_reads_back(tmp_path, monkeypatch):
+    from dkrc_lib.book import pipeline
+
+    monkeypatch.setenv(pipeline.BOOK_DIR_ENV, str(tmp_path))
+    frame = pd.DataFrame({("success", "clean"): [0.25, 1.0], ("success", "noise"): [0.0, 0.5]},
+                         index=pd.Index(["dkrc-mpc", "ddpg"], name="controller"))
+    link = pages.download(frame, "07-noise")
+    path = tmp_path / "_static" / "downloads" / "07-noise.csv"
+    assert 'href="../_static/downloads/07-noise.csv"' in link and path.exists()
+    back = pd.read_csv(path)
+    assert list(back.columns) == ["controller", "success / clean", "success / noise"]
+    assert back["controller"].tolist() == ["dkrc-mpc", "ddpg"] and back["success / noise"].tolist() == [0.0, 0.5]
+    styled = pages.table(frame, download_as="07-noise")  # the table's caption links to the file
+    assert "dkrc-download" in styled.to_html()
+    for bad in ("../x", "Noise", "", 7):
+        with pytest.raises(ValueError, match="lower-case letters, digits and dashes"):
+            pages.download(frame, bad)
+    assert sorted(p.name for p in path.parent.iterdir()) == ["07-noise.csv"]  # nothing half-written

@@ -9,11 +9,14 @@ shows a frame with its numbers rounded.
 
 from __future__ import annotations
 
+import os
+import re
+from pathlib import Path
 from typing import Mapping
 
 import pandas as pd
 
-__all__ = ["setup", "ran_with", "ran_with_text", "table", "report_table_html"]
+__all__ = ["setup", "ran_with", "ran_with_text", "table", "download", "downloads_dir", "report_table_html"]
 
 
 def setup() -> None:
@@ -50,10 +53,47 @@ def ran_with(chapter: str, namespace: Mapping):
     return Markdown(f"This page ran with {values} (dkrc_lib {__version__}).")
 
 
+def downloads_dir() -> Path:
+    """The folder of the book's CSV files: ``<book>/_static/downloads``, in the book folder of
+    ``$DKRC_BOOK_DIR`` (:data:`~dkrc_lib.book.pipeline.BOOK_DIR_ENV`, set for a chapter's kernel
+    by the pipeline) or the repository's ``book/``."""
+    from .pipeline import BOOK_DIR, BOOK_DIR_ENV, DOWNLOADS
+
+    return Path(os.environ.get(BOOK_DIR_ENV) or BOOK_DIR) / DOWNLOADS
+
+
+def download(frame: pd.DataFrame, name: str) -> str:
+    """Write ``frame`` to ``<name>.csv`` beside the book, whole or not at all, and return the HTML
+    of a link to it from a chapter's page. The file has one header line and one line per row of
+    the table: the index becomes the first column(s), levels of the columns are joined by " / ",
+    and every value is unrounded (``pandas.read_csv`` reads it back).
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not a plain file name (lower-case letters, digits and dashes).
+    """
+    from ..artifacts import atomic_write_bytes
+    from .pipeline import DOWNLOADS
+
+    if not isinstance(name, str) or not re.fullmatch(r"[a-z0-9][a-z0-9-]*", name):
+        raise ValueError(f"a download's name is lower-case letters, digits and dashes, got {name!r}")
+    flat = frame.copy()
+    if isinstance(flat.columns, pd.MultiIndex):
+        flat.columns = [" / ".join(str(x) for x in c if str(x)) for c in flat.columns]
+    index_names = [n if n is not None else ("index" if flat.index.nlevels == 1 else f"level {i}")
+                   for i, n in enumerate(flat.index.names)]
+    flat = flat.rename_axis(index_names).reset_index()
+    atomic_write_bytes(downloads_dir() / f"{name}.csv", flat.to_csv(index=False).encode())
+    return (f'<a class="dkrc-download" href="../{DOWNLOADS.as_posix()}/{name}.csv" download>'
+            f"download this table (CSV)</a>")
+
+
 def table(frame: pd.DataFrame, formats: Mapping[str, str] | None = None, precision: int = 3,
-          hide_index: bool = False):
+          hide_index: bool = False, download_as: str | None = None):
     """``frame`` as a styled table: floats to ``precision`` decimals, or as ``formats`` says per
-    column (``{"mean return": "{:.1f}", "success rate": "{:.0%}"}``)."""
+    column (``{"mean return": "{:.1f}", "success rate": "{:.0%}"}``). With ``download_as`` the
+    frame is also written as CSV (:func:`download`) and the table's caption links to it."""
     formats = dict(formats or {})
     unknown = [c for c in formats if c not in frame.columns]
     if unknown:
@@ -66,6 +106,8 @@ def table(frame: pd.DataFrame, formats: Mapping[str, str] | None = None, precisi
         styler = styler.format(formats, na_rep="", subset=list(formats))
     if hide_index:
         styler = styler.hide(axis="index")
+    if download_as is not None:
+        styler = styler.set_caption(download(frame, download_as))
     return styler
 
 

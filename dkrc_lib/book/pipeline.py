@@ -30,7 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..artifacts import ArtifactError, read_json, write_json
+from ..artifacts import ArtifactError, atomic_write_bytes, read_json, write_json
 from ..config import check_choice
 from ..reads import READS_ENV, modules_of, reads_of
 from .inputs import fingerprint
@@ -59,6 +59,12 @@ __all__ = [
 
 NOTEBOOK_DIR = REPO_ROOT / "notebooks"
 BOOK_DIR = REPO_ROOT / "book"
+BOOK_DIR_ENV = "DKRC_BOOK_DIR"
+"""Environment variable naming the book folder a chapter's kernel runs for (set by
+:func:`run_chapter`; unset, :data:`BOOK_DIR`): its tables' CSV files go there."""
+DOWNLOADS = Path("_static") / "downloads"
+"""Where in the book folder the tables' CSV files go (:func:`dkrc_lib.book.pages.download`;
+Sphinx copies ``_static`` beside the pages)."""
 _GENERATED = {"_build", "chapters", "_failed", "_stamps", "status.md"}
 _BUILDING = ".building"
 """Marker in ``<book>/_build`` while a build runs: found at the start of the next build, it means
@@ -217,8 +223,9 @@ def prepare_book_dir(dest: str | os.PathLike) -> Path:
         if item.name in _GENERATED:
             continue
         target = dest / item.name
-        if item.is_dir():
-            shutil.copytree(item, target, dirs_exist_ok=True)
+        if item.is_dir():  # not another build's tables
+            shutil.copytree(item, target, dirs_exist_ok=True,
+                            ignore=shutil.ignore_patterns(DOWNLOADS.name) if item.name == "_static" else None)
         else:
             shutil.copy2(item, target)
     return dest
@@ -295,8 +302,9 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
         source, executed = Path(tmp) / f"{stem}.ipynb", Path(tmp) / f"{stem}.executed.ipynb"
         reads_log = Path(tmp) / "reads.txt"
         jupytext.write(_with_module_record(notebook), source)
-        previous_log = os.environ.get(READS_ENV)
+        previous_log, previous_book = os.environ.get(READS_ENV), os.environ.get(BOOK_DIR_ENV)
         os.environ[READS_ENV] = str(reads_log)  # the kernel inherits it and lists the files it reads
+        os.environ[BOOK_DIR_ENV] = str(book_dir.resolve())  # and writes its tables' CSV there
         for name, value in KERNEL_ENV.items():
             os.environ.setdefault(name, value)
         try:
@@ -325,10 +333,11 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
                 what = f"did not run to the end: {type(err).__name__}: {err}"
             raise ChapterFailed(f"chapter {stem} {what}\n{kept}the chapter's page was removed") from None
         finally:
-            if previous_log is None:
-                os.environ.pop(READS_ENV, None)
-            else:
-                os.environ[READS_ENV] = previous_log
+            for name, value in ((READS_ENV, previous_log), (BOOK_DIR_ENV, previous_book)):
+                if value is None:
+                    os.environ.pop(name, None)
+                else:
+                    os.environ[name] = value
         _publishable(executed)
         output.parent.mkdir(parents=True, exist_ok=True)
         shutil.move(executed, output)
@@ -614,9 +623,32 @@ def write_status_page(book_dir: str | os.PathLike = BOOK_DIR) -> Path:
                     for s in chapters() if _stamp_path(s, book_dir).exists()})
     lines += ["The numeric libraries' code paths the chapters ran on (`dkrc_lib.numerics`; the README's "
               "*The same numbers on any machine*):", ""] + [f"- `{p}`" for p in paths] + [""]
+    env = write_environment(book_dir)
+    lines += [f'The environment of this build (the processor, the numeric paths, every package of the lock and '
+              f'its version): <a href="{env.relative_to(book_dir).as_posix()}" download>environment.txt</a>.', ""]
     page = book_dir / STATUS_PAGE
     page.write_text("\n".join(lines), encoding="utf-8")
     return page
+
+
+def write_environment(book_dir: str | os.PathLike = BOOK_DIR) -> Path:
+    """Write ``<book>/_static/downloads/environment.txt``: the processor, Python, the numeric
+    libraries' paths in this process (:func:`dkrc_lib.numerics.report`) and the lock's pinned
+    packages, for the status page to link. Returns the file."""
+    import platform
+
+    from .. import numerics
+
+    lock = REPO_ROOT / "environment.lock"
+    pins = [line for line in lock.read_text(encoding="utf-8").splitlines()
+            if line and not line.startswith((" ", "#"))] if lock.exists() else ["(no environment.lock)"]
+    text = [f"processor: {numerics._cpu_name()} ({platform.machine()}, {os.cpu_count()} cores)",
+            f"python: {platform.python_version()}",
+            *(f"numerics {k}: {v}" for k, v in numerics.report().items()),
+            "", "packages (environment.lock):", *pins, ""]
+    path = Path(book_dir) / DOWNLOADS / "environment.txt"
+    atomic_write_bytes(path, "\n".join(text).encode())
+    return path
 
 
 def build_book(book_dir: str | os.PathLike = BOOK_DIR, strict: bool = True) -> Path:
