@@ -60,6 +60,16 @@ const report = () => done({
   overflowing: [...document.querySelectorAll('table.ledger')].filter(t =>
     t.getBoundingClientRect().right > document.documentElement.clientWidth + 1
     || t.scrollWidth > t.parentElement.clientWidth + 1).length,
+  // a table of a cell's output wider than the output and no scroll bar between them: cut off
+  cutOff: [...document.querySelectorAll('div.cell_output table')].filter(t => {
+    const box = t.closest('div.cell_output');
+    if (t.getBoundingClientRect().width <= box.clientWidth + 1) return false;
+    for (let e = t.parentElement; e && e !== box.parentElement; e = e.parentElement) {
+      const o = getComputedStyle(e).overflowX;
+      if (o === 'auto' || o === 'scroll') return false;
+    }
+    return true;
+  }).length,
 });
 // an animation's player shows its first frame from a script of its own: give it up to 20 s
 const shown = () => [...document.querySelectorAll('div.animation img')]
@@ -106,6 +116,8 @@ def check_page(driver, page: Path, html_dir: Path, id_cache: dict, animated: boo
                  if bad_alt(alt)]
     if found["overflowing"]:
         problems.append(f"{found['overflowing']} ledger table(s) wider than the page at 1280 px")
+    if found["cutOff"]:
+        problems.append(f"{found['cutOff']} table(s) wider than their cell's output with no scroll bar")
     if animated and not found["animations"]:
         problems.append("no animation shown")
     for href in found["links"]:

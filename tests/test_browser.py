@@ -18,7 +18,12 @@ def test_the_browser_check_catches_each_kind_of_problem(tmp_path):
         '<a href="ok.html#here">a good link</a>'
         '<span class="math">\\(x^2\\)</span>'  # no MathJax on this page: it stays unrendered
         '<script>console.error("boom")</script>'
+        '<div class="cell_output" style="width: 300px; overflow-x: visible"><table style="width: 900px">'
+        '<tr><td>a table cut off at the column</td></tr></table></div>'
         '</body></html>')
+    (tmp_path / "wide.html").write_text(  # as wide, but the output scrolls: a reader sees every column
+        '<html><body><div class="cell_output" style="width: 300px; overflow-x: auto">'
+        '<table style="width: 900px"><tr><td>wide</td></tr></table></div></body></html>')
     problems = browser.check_book(tmp_path)
     assert set(problems) == {"bad.html"}
     text = "\n".join(problems["bad.html"])
@@ -28,3 +33,4 @@ def test_the_browser_check_catches_each_kind_of_problem(tmp_path):
     assert "math not rendered" in text
     assert "console" in text and "boom" in text
     assert "ok.html#here" not in text
+    assert "1 table(s) wider than their cell's output with no scroll bar" in text
