@@ -177,3 +177,25 @@ def test_the_noise_and_lander_claims():
                        V.lander_plan_followed(iv(0.4, 0.6), grows)) == [
         "reproduced", "partly", "not reproduced", "inconclusive", "inconclusive"]
     assert V.lander_plan_followed(None, None).verdict == "not reproduced"  # no plan reaches its end
+
+
+def test_no_comparative_rule_counts_a_method_that_fails_every_game_for_the_claim():
+    """Every rule that compares DKRC with DDPG, fed the measurements of a DKRC that fails every
+    game against a DDPG that succeeds (or the other way round), gives no *reproduced*; and the
+    asymmetric ones never give *reproduced* for both orders of the same two measurements."""
+    lost, won = Interval(0.0, 0.0, 0.0, 10, 100, "bootstrap"), Interval(1.0, 1.0, 1.0, 10, 100, "bootstrap")
+    lead_lost, lead_won = iv(-1.0, -0.9), iv(0.9, 1.0)  # DKRC's success rate minus DDPG's
+    failing = {
+        "robust-noise": V.robust_noise(lost, won, lead_lost),
+        "dkrc-less-training": V.dkrc_less_training(lost, lead_lost),
+        "ddpg-not-exact": V.ddpg_not_exact(None, None),  # no game where both end upright
+        "similar-strategies": V.most_games("similar-strategies", None, 0),
+        "ddpg-faster-right": V.most_games("ddpg-faster-right", None, 0),
+        "ddpg-smaller-torque": V.most_games("ddpg-smaller-torque", None, 0),
+        "deployment-patterns": V.deployment_patterns(None, 0),
+        "energy-lower": V.energy_lower(None, None, 0),
+    }
+    assert {claim for claim, j in failing.items() if j.verdict == "reproduced"} == set()
+    # the same two success rates in both orders: DKRC the more robust one way only
+    one_way, other_way = V.robust_noise(won, lost, lead_won), V.robust_noise(lost, won, lead_lost)
+    assert sorted([one_way.verdict, other_way.verdict]) == ["not reproduced", "reproduced"]
