@@ -11,7 +11,7 @@ ENGINE ?=
 ADDRESS ?=
 TEST_WORKERS ?= 2
 
-.PHONY: book test browser chapters lock clean
+.PHONY: book test lab browser chapters lock clean
 
 UV := $(VENV)/bin/uv
 UV_VERSION := 0.13.15
@@ -38,6 +38,12 @@ book: $(STAMP)
 ## (TEST_WORKERS processes: the chapters' tests, one book, in one from the start; the others share out the rest).
 test: $(STAMP) browser
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup
+
+## JupyterLab on the project's kernel, at the repository's root: notebooks/*.md open as notebooks (jupytext);
+## a chapter run there with its defaults reads and writes the data folder that make book uses.
+lab: $(STAMP)
+	SDL_VIDEODRIVER=offscreen SDL_AUDIODRIVER=dummy $(PY) -m jupyter lab --no-browser \
+		$(if $(filter 0,$(shell id -u)),--allow-root) --ServerApp.root_dir=$(CURDIR)
 
 ## Debian's Chromium and its driver for the browser test (installed when missing and we are root).
 browser:
