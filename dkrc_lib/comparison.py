@@ -14,6 +14,7 @@ from .config import check_int
 from .evaluate import uncertainty
 from .evaluate.rollouts import EVAL_SEED, evaluate
 from .paths import results_dir
+from .reads import record_read
 from .profiles import DEV_SEED, TUNING_SEED, get_profile
 from .workers import run as run_in_workers
 
@@ -93,6 +94,7 @@ def evaluate_controllers(names, profile, seeds=None, episodes=None, eval_seed: i
                     if stored.get("key") == key:
                         raw[(name, s)] = {k: np.asarray(v) if k in ("returns", "successes") else v
                                           for k, v in stored["result"].items()}
+                        record_read(path)  # the chapter's games, reused: part of what it read
                         continue
                 except ArtifactError:
                     pass

@@ -37,6 +37,12 @@ def test_a_second_evaluation_reuses_the_stored_result(evaluations, data_dir):
     assert len(evaluations) == 1  # nothing played again
     np.testing.assert_array_equal(raw2[("el-lqr", 0)]["returns"], raw[("el-lqr", 0)]["returns"])
     pd.testing.assert_frame_equal(frame2, frame)
+    # a chapter that reuses a stored result notes it among what it read (its build log counts it)
+    from dkrc_lib import reads
+
+    with reads.collect_reads(data_dir) as found:
+        comparison.evaluate_controllers(["el-lqr"], "quick", episodes=2)
+    assert found == [str(_cache_file(data_dir).relative_to(data_dir))]
     # other games are another evaluation
     comparison.evaluate_controllers(["el-lqr"], "quick", episodes=1)
     comparison.evaluate_controllers(["el-lqr"], "quick", episodes=1, eval_seed=7)
