@@ -17,7 +17,7 @@ def table_rows(page: str) -> list[list[str]]:
 
 _VERDICT = re.compile(r'<span class="verdict-tag" data-method="([^"]*)"[^>]*>(.*?)</span>', re.S)
 _INTERVAL = re.compile(r'<div class="verdict-interval">(.*?)</div>', re.S)
-_CLAIM = re.compile(r'<td class="claim-id">(.*?)</td>', re.S)
+_CLAIM = re.compile(r'<span class="claim-id">(.*?)</span>', re.S)
 _CELLS = re.compile(r'<td\b[^>]*>(.*?)</td>', re.S)
 
 

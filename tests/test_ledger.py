@@ -122,10 +122,10 @@ def test_the_report_check_can_fail():
     frame = pd.DataFrame({"id": ["el-eom", "pcc-learned", "pcc-learned"], "method": [None, "paper", "working"],
                           "verdict": ["reproduced", "partly", "partly"]})
     tag = '<span class="verdict-tag" data-method="{}">{}</span>'
-    page = (f'<table><tr><td class="claim-id">el-eom</td><td>{tag.format("", "not reproduced")}</td></tr>'
-            f'<tr><td class="claim-id">pcc-learned</td><td>{tag.format("paper", "partly")}</td>'
+    page = (f'<table><tr><td><span class="claim-id">el-eom</span></td><td>{tag.format("", "not reproduced")}</td></tr>'
+            f'<tr><td><span class="claim-id">pcc-learned</span></td><td>{tag.format("paper", "partly")}</td>'
             f'<td>{tag.format("working", "reproduced")}</td></tr>'
-            f'<tr><td class="claim-id">x</td><td>{tag.format("", "reproduced")}</td></tr></table>')
+            f'<tr><td><span class="claim-id">x</span></td><td>{tag.format("", "reproduced")}</td></tr></table>')
     # "reproduced" is a substring of "not reproduced" and appears in another row: neither counts
     assert missing_ledger_rows(frame, page) == [("el-eom", "", "reproduced"), ("pcc-learned", "working", "partly")]
     assert len(missing_ledger_rows(frame, "")) == 3

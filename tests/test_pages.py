@@ -36,10 +36,10 @@ def test_the_report_table_shows_both_methods_and_links_the_evidence():
          "evidence": None}])
     html = pages.report_table_html(frame)
     rows = table_rows(html)
-    assert rows[0] == ["claim id", "claim (section of the paper)", "the paper",
+    assert rows[0] == ["claim (its id; section of the paper)", "the paper",
                        "the paper's method, as it states it", "the book's working method"]
-    assert rows[1][0] == "c1" and rows[1][3].startswith("partly dkrc-faithful-mpc")
-    assert rows[1][4].startswith("reproduced dkrc-mpc") and rows[2][:1] == ["c2"] and len(rows[2]) == 4
+    assert rows[1][0] == "c1 a claim (§4.1)" and rows[1][2].startswith("partly dkrc-faithful-mpc")
+    assert rows[1][3].startswith("reproduced dkrc-mpc") and rows[2][0].startswith("c2") and len(rows[2]) == 3
     assert '<td colspan="2">' in html  # a claim about no method: one verdict across both columns
     assert '<a href="06_strategies.html">' in html and "<em>why</em>" in html and "p2: <em>fails</em>" in html
     assert set(frame["verdict"]) <= set(ledger.VERDICTS)
@@ -97,3 +97,35 @@ def test_a_download_is_one_header_line_and_a_line_per_row_and_reads_back(tmp_pat
         with pytest.raises(ValueError, match="lower-case letters, digits and dashes"):
             pages.download(frame, bad)
     assert sorted(p.name for p in path.parent.iterdir()) == ["07-noise.csv"]  # nothing half-written
+
+
+def test_a_ledger_cell_shows_one_line_of_evidence_and_folds_the_rest():
+    from types import SimpleNamespace
+
+    assert pages.one_line("success 98%; IQM 0.97") == "success 98% ..."
+    assert pages.one_line("success 98%") == "success 98%"
+    long = "word " * 60
+    line = pages.one_line(long)
+    assert line.endswith(" ...") and len(line) <= pages.EVIDENCE_CHARS + 4 and " wo ..." not in line
+    row = SimpleNamespace(verdict="partly", method="paper", judged="dkrc-faithful-mpc", parts={"swings up": "fails"},
+                          intervals=["success 0.10 [0.05, 0.20]"], measured="success 10%; settles in 3 s",
+                          note="a note", evidence="03_dkrc_control")
+    cell = pages._verdict_cell([row], ".html")
+    shown, folded = cell.split("<details", 1)
+    assert "success 10% ..." in shown and 'href="03_dkrc_control.html"' in shown and "swings up" not in shown
+    assert "swings up" in folded and "[0.05, 0.20]" in folded and "settles in 3 s" in folded and "a note" in folded
+
+
+def test_a_figure_pasted_on_another_page_carries_its_image_and_a_real_alt_text():
+    import base64
+    import re
+
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [1, 0])
+    html = pages.figure_html(fig, 'share of seeds "above" tau', caption="a caption")
+    assert 'alt="share of seeds &quot;above&quot; tau"' in html and "<figcaption>a caption</figcaption>" in html
+    data = re.search(r'src="data:image/png;base64,([^"]+)"', html).group(1)
+    assert base64.b64decode(data).startswith(b"\x89PNG")
+    assert not plt.fignum_exists(fig.number)  # closed: the chapter does not show it twice

@@ -89,6 +89,25 @@ def download(frame: pd.DataFrame, name: str) -> str:
             f"download this table (CSV)</a>")
 
 
+def figure_html(fig, alt: str, caption: str = "") -> str:
+    """A matplotlib figure as HTML that carries its image inside it (a PNG data URI) with a real
+    alt text: a figure another page pastes by ``{glue}`` with ``:doc:`` (MyST-NB's pasted images
+    take their file name as alt text). The figure is closed."""
+    import base64
+    import io
+    from html import escape
+
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100, bbox_inches="tight")
+    plt.close(fig)
+    data = base64.b64encode(buf.getvalue()).decode()
+    figcaption = f"<figcaption>{escape(caption)}</figcaption>" if caption else ""
+    return (f'<figure class="dkrc-figure"><img alt="{escape(alt)}" src="data:image/png;base64,{data}"'
+            f' style="max-width: 100%">{figcaption}</figure>')
+
+
 def table(frame: pd.DataFrame, formats: Mapping[str, str] | None = None, precision: int = 3,
           hide_index: bool = False, download_as: str | None = None):
     """``frame`` as a styled table: floats to ``precision`` decimals, or as ``formats`` says per
@@ -115,9 +134,24 @@ _VERDICT_COLOURS = {"reproduced": "#d9f2d9", "partly": "#fff2cc", "inconclusive"
                     "not reproduced": "#f8d7da", "not yet tested": "#eeeeee"}
 
 
+EVIDENCE_CHARS = 140
+"""Characters of the one line of evidence a ledger cell shows before its details are unfolded."""
+
+
+def one_line(text: str, limit: int = EVIDENCE_CHARS) -> str:
+    """The first clause of ``text`` (up to its first "; "), cut at a word to ``limit`` characters
+    with an ellipsis: the line of evidence a ledger cell shows folded."""
+    first = text.split("; ", 1)[0].strip()
+    if len(first) <= limit:
+        return first + (" ..." if first != text.strip() else "")
+    cut = first[:limit].rsplit(" ", 1)[0]
+    return cut + " ..."
+
+
 def _verdict_cell(rows: list, link_suffix: str) -> str:
-    """One method's verdict(s) of a claim: the tag, what it judged, the parts, the intervals, what
-    was measured, the note, the chapter."""
+    """One method's verdict(s) of a claim, to scan: the tag, what it judged, one line of what was
+    measured and the chapter (linked); folded below (``<details>``), the parts, the intervals,
+    all that was measured and the note."""
     from html import escape
 
     out = []
@@ -127,32 +161,37 @@ def _verdict_cell(rows: list, link_suffix: str) -> str:
         html = f'<span class="verdict-tag" data-method="{method}" style="background:{colour}">{escape(row.verdict)}</span>'
         if row.judged:
             html += f' <span class="verdict-judged">{escape(row.judged)}</span>'
-        parts = row.parts or {}
-        if parts:
-            html += '<ul class="verdict-parts">' + "".join(
-                f"<li>{escape(p)}: <em>{escape(o)}</em></li>" for p, o in parts.items()) + "</ul>"
-        html += "".join(f'<div class="verdict-interval">{escape(i)}</div>' for i in (row.intervals or []))
         if row.measured:
-            html += f'<div class="verdict-measured">{escape(row.measured)}</div>'
-        if row.note:
-            html += f'<div class="verdict-note"><em>{escape(row.note)}</em></div>'
+            html += f'<div class="verdict-line">{escape(one_line(row.measured))}</div>'
         if row.evidence:
             html += f'<div class="verdict-evidence"><a href="{escape(row.evidence)}{link_suffix}">{escape(row.evidence)}</a></div>'
+        details = ""
+        parts = row.parts or {}
+        if parts:
+            details += '<ul class="verdict-parts">' + "".join(
+                f"<li>{escape(p)}: <em>{escape(o)}</em></li>" for p, o in parts.items()) + "</ul>"
+        details += "".join(f'<div class="verdict-interval">{escape(i)}</div>' for i in (row.intervals or []))
+        if row.measured:
+            details += f'<div class="verdict-measured">{escape(row.measured)}</div>'
+        if row.note:
+            details += f'<div class="verdict-note"><em>{escape(row.note)}</em></div>'
+        if details:
+            html += f'<details class="verdict-details"><summary>parts, intervals, all measured</summary>{details}</details>'
         out.append(html)
     return "<hr>".join(out)
 
 
 def report_table_html(frame: pd.DataFrame, link_suffix: str = ".html") -> str:
-    """The reproduction report's ledger as an HTML table that fits a page 1280 px wide: one row per
-    claim, with its id, the claim (with its section) and the paper's value, then the verdict on the
+    """The reproduction report's ledger as an HTML table a reader can scan at 1280 px: one row per
+    claim, with the claim (its id first, its section last) and the paper's value, then the verdict on the
     paper's method as the paper states it and on the book's working method (one cell across both
-    for a claim about no method). Each verdict shows what it judged, the outcome of each part of
-    the claim, the intervals over training seeds and games it rests on, what was measured (with
-    its note) and the chapter that measured it (linked); long texts wrap (``table.ledger`` in the
-    book's style sheet)."""
+    for a claim about no method). Each verdict shows its tag, what it judged, one line of what was
+    measured and the chapter that measured it (linked); the outcome of each part, the intervals
+    over training seeds and games it rests on, all that was measured and the note are folded
+    below it (``table.ledger`` in the book's style sheet)."""
     from html import escape
 
-    columns = [("id", "claim id"), ("claim", "claim (section of the paper)"), ("paper", "the paper"),
+    columns = [("claim", "claim (its id; section of the paper)"), ("paper", "the paper"),
                ("method", "the paper's method, as it states it"), ("method", "the book's working method")]
     out = ['<table class="ledger">', "<colgroup>" + "".join(f'<col class="{c}">' for c, _ in columns) + "</colgroup>",
            "<thead><tr>" + "".join(f"<th>{escape(h)}</th>" for _, h in columns) + "</tr></thead>", "<tbody>"]
@@ -160,8 +199,8 @@ def report_table_html(frame: pd.DataFrame, link_suffix: str = ".html") -> str:
     for claim_id, rows in frame.groupby("id", sort=False):
         rows = list(rows.itertuples(index=False))
         first = rows[0]
-        cells = [f'<td class="claim-id">{escape(claim_id)}</td>',
-                 f"<td>{escape(first.claim)} <em>(§{escape(str(first.section))})</em></td>",
+        cells = [f'<td><span class="claim-id">{escape(claim_id)}</span> {escape(first.claim)}'
+                 f" <em>(§{escape(str(first.section))})</em></td>",
                  f"<td>{escape(str(first.paper))}</td>"]
         by_method = {m: [r for r in rows if r.method == m] for m in ("paper", "working")}
         if any(by_method.values()):

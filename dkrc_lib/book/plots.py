@@ -7,7 +7,7 @@ import numpy as np
 
 from ..envs import DT
 
-__all__ = ["angle_0_2pi", "trajectory_panels", "training_curves", "seed_spread"]
+__all__ = ["angle_0_2pi", "trajectory_panels", "training_curves", "seed_spread", "performance_profiles"]
 
 
 def angle_0_2pi(theta) -> np.ndarray:
@@ -79,5 +79,38 @@ def seed_spread(per_seed, by: str, panels: list[tuple[str, str, float]], order: 
         ax.set(xlabel=label)
         ax.grid(axis="x", alpha=0.3)
     axes[0].set(yticks=range(len(names)), yticklabels=names, ylim=(len(names) - 0.5, -0.5))
+    fig.tight_layout()
+    return fig, axes
+
+
+def performance_profiles(raw, names: list[str], labels: dict | None = None, optimum: float | None = None):
+    """rliable's performance profiles of each controller's training seeds, one panel per score (left: the share of seeds whose success rate exceeds each threshold; right:
+    whose mean return does), with their 95% bootstrap bands; the optimum's return, if
+    given, as a dotted line."""
+    from ..evaluate import rliable_stats
+
+    labels = labels or {}
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
+    for ax, key in zip(axes, ("successes", "returns")):
+        score = rliable_stats.SCORES[key]
+        scores = rliable_stats.run_scores(raw, names, key)
+        if key == "successes":
+            taus = np.linspace(0.0, 1.0, 41)
+        else:
+            values = np.concatenate([s.ravel() for s in scores.values()])
+            lo, hi = values.min(), max(values.max(), optimum if optimum is not None else values.max())
+            pad = 0.05 * (hi - lo) + 1e-9
+            taus = np.linspace(lo - pad, hi + pad, 81)
+        for i, (name, prof) in enumerate(rliable_stats.performance_profiles(scores, taus).items()):
+            label = f"{labels.get(name, name)} ({len(scores[name])} seeds)"
+            ax.step(prof.index, prof["share"], where="post", c=f"C{i}", label=label)
+            ax.fill_between(prof.index, prof["low"], prof["high"], step="post", color=f"C{i}", alpha=0.15)
+        if key == "returns" and optimum is not None:
+            ax.axvline(optimum, c="k", ls=":", lw=1, label="optimum's mean return")
+        ax.set(xlabel=f"threshold tau on a seed's {score}", ylabel=f"share of seeds with {score} > tau",
+               ylim=(-0.02, 1.02))
+    axes[0].xaxis.set_major_formatter(plt.FuncFormatter(lambda v, _: f"{v:.0%}"))
+    axes[1].legend(fontsize=7, loc="lower left")
+    axes[1].set_xlabel(f"threshold tau on a seed's {rliable_stats.SCORES['returns']} (a return is minus a cost)")
     fig.tight_layout()
     return fig, axes
