@@ -12,9 +12,11 @@ from runs import files, kill_when, none_left, start, stderr, untimed, without_pr
 
 pytestmark = pytest.mark.notebooks
 
-KILLED = "03_dkrc_control"
-"""The chapter interrupted, killed and run again: it trains models (dkrc-mpc's candidates, the
-paper's DKRC), chooses among candidates and plays evaluation games (kept in the evaluation cache)."""
+KILLED = "05_ddpg"
+"""The chapter interrupted, killed and run again: it trains models side by side (the paper's DDPG
+on two training seeds, then SB3's DDPG) and plays evaluation games (kept in the evaluation cache).
+It is the cheapest chapter that does both; choices among candidates, written the same atomic way,
+are interrupted on a Ray cluster (``tests/test_engine_ray.py``)."""
 
 
 def _outcome(data: Path) -> dict:

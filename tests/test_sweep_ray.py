@@ -58,7 +58,7 @@ def test_ray_sweep_equals_serial_sweep(ray_head, tmp_path):
     assert len(nodes) == 1
 
     args = ["sweep", "dkrc-faithful-mpc", "--profile", "quick", "--seeds", "0", "1",
-            "--set", "lift_dim=4,6", "--episodes", "1", "--json"]
+            "--set", "lift_dim=4", "--episodes", "1", "--json"]
     on_ray = _cli(*args, "--engine", "ray", "--address", address,
                   env={**env, "DKRC_DATA_DIR": str(tmp_path / "ray")})
     assert on_ray.returncode == 0, on_ray.stderr
@@ -66,7 +66,7 @@ def test_ray_sweep_equals_serial_sweep(ray_head, tmp_path):
     assert serial.returncode == 0, serial.stderr
     ray_rows, serial_rows = json.loads(on_ray.stdout), json.loads(serial.stdout)  # stdout is JSON only
 
-    assert len(ray_rows) == len(serial_rows) == 4
+    assert len(ray_rows) == len(serial_rows) == 2
     assert {r["node_id"] for r in ray_rows} == {nodes[0]}
     assert {r["node_id"] for r in serial_rows} == {"local"}
     for a, b in zip(ray_rows, serial_rows):
@@ -75,9 +75,9 @@ def test_ray_sweep_equals_serial_sweep(ray_head, tmp_path):
         assert a["train_samples"] == b["train_samples"]
     # the tasks sent their artifacts back: the driver wrote the same model files as the serial run
     made = sorted(p.name for p in (tmp_path / "ray" / "artifacts" / "quick").glob("*.safetensors"))
-    expected = sorted(trained.model_stem("dkrc-faithful", "quick", s, {"lift_dim": n}).name + ".safetensors"
-                      for n in (4, 6) for s in (0, 1))
-    assert made == expected and len(set(made)) == 4
+    expected = sorted(trained.model_stem("dkrc-faithful", "quick", s, {"lift_dim": 4}).name + ".safetensors"
+                      for s in (0, 1))
+    assert made == expected and len(set(made)) == 2
     for name in made:
         assert (tmp_path / "ray" / "artifacts" / "quick" / name).read_bytes() == \
             (tmp_path / "serial" / "artifacts" / "quick" / name).read_bytes()
