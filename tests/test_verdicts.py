@@ -38,8 +38,8 @@ def test_the_controllers_judged_are_those_the_registry_names():
         named = V.LANDER_METHODS if c["chapter"] == "08_lunar_lander" else V.METHODS
         if methods.get("paper", "").startswith(named["paper"] + " ") or methods.get("paper") == named["paper"]:
             judged += 1
-            assert all(methods[m].split()[0] == named[m] for m in named), c["id"]
-    assert judged == 16  # every claim about a DKRC controller (not the lifts of chapter 2, not DDPG's own)
+            assert all(methods[m].split()[0] == named[m] for m in methods), c["id"]
+    assert judged == 17  # every claim about a DKRC controller (not the lifts of chapter 2, not DDPG's own)
 
 
 def test_a_judgement_keeps_its_parts():
@@ -177,6 +177,9 @@ def test_the_noise_and_lander_claims():
                        V.lander_plan_followed(iv(0.4, 0.6), grows)) == [
         "reproduced", "partly", "not reproduced", "inconclusive", "inconclusive"]
     assert V.lander_plan_followed(None, None).verdict == "not reproduced"  # no plan reaches its end
+    assert verdicts_of(V.lander_drift_not_decoder(iv(0.02, 0.1)), V.lander_drift_not_decoder(iv(0.6, 1.4)),
+                       V.lander_drift_not_decoder(iv(0.1, 0.4)), V.lander_drift_not_decoder(None)) == [
+        "reproduced", "not reproduced", "inconclusive", "not reproduced"]
 
 
 def test_no_comparative_rule_counts_a_method_that_fails_every_game_for_the_claim():

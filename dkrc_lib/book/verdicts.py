@@ -26,7 +26,7 @@ __all__ = ["Judgement", "threshold", "judge", "undecided", "el_eom", "zoh_matric
            "pcc_learned", "l2_controllable", "dkrc_b_matrix", "dkrc_samples", "all_starts", "dkrc_exact_upright",
            "mpc_plan_followed", "mpc_plan_outliers", "el_mpc_range", "dkrc_vs_el_time", "most_games", "ddpg_not_exact",
            "dkrc_less_training", "ddpg_deterministic", "deployment_patterns", "energy_lower", "robust_noise", "lunar_lander",
-           "lander_plan_followed", "RULES", "MIN_SEEDS", "METHODS", "LANDER_METHODS"]
+           "lander_plan_followed", "lander_drift_not_decoder", "RULES", "MIN_SEEDS", "METHODS", "LANDER_METHODS"]
 
 
 @dataclass(frozen=True)
@@ -336,6 +336,17 @@ def lander_plan_followed(near_far: Interval | None, growth: Interval | None) -> 
     return judge(**{"precise near the start": precise, "drifts later": drifts})
 
 
+def lander_drift_not_decoder(share: Interval | None) -> Judgement:
+    """The plan's drift comes from planning open loop, not from the encoder-decoder the plan is
+    read through: ``share``, a game's mean decoder error at its executed states (the (x, y) of
+    dec(z(x)) against x) over its plans' mean distance from execution over their last
+    ``far_steps`` steps, lies below ``decoder_share``. None: no plan reaches that far, nothing to
+    compare, and the part fails."""
+    small = "fails" if share is None else U.compare(
+        share, threshold("lander-drift-not-decoder", "decoder_share"), higher=False)
+    return judge(**{"the decoder's error is a small share of the drift": small})
+
+
 RULES = {
     "el-eom": el_eom, "zoh-matrices": zoh_matrices, "torque-one-move": torque_one_move, "pcc-printed": pcc_printed,
     "pcc-learned": pcc_learned, "l2-controllable": l2_controllable, "dkrc-b-matrix": dkrc_b_matrix, "dkrc-samples": dkrc_samples,
@@ -345,5 +356,6 @@ RULES = {
     "ddpg-not-exact": ddpg_not_exact, "dkrc-less-training": dkrc_less_training, "ddpg-deterministic": ddpg_deterministic,
     "deployment-patterns": deployment_patterns, "energy-lower": energy_lower, "robust-noise": robust_noise,
     "lunar-lander": lunar_lander, "lander-plan-followed": lander_plan_followed,
+    "lander-drift-not-decoder": lander_drift_not_decoder,
 }
 """The rule of every claim of the registry (a test checks that none is missing)."""
