@@ -41,6 +41,8 @@ def test_the_report_table_shows_both_methods_and_links_the_evidence():
     assert rows[1][0] == "c1 a claim (§4.1)" and rows[1][2].startswith("partly dkrc-faithful-mpc")
     assert rows[1][3].startswith("reproduced dkrc-mpc") and rows[2][0].startswith("c2") and len(rows[2]) == 3
     assert '<td colspan="2">' in html  # a claim about no method: one verdict across both columns
+    alone = pages.report_table_html(frame[frame["method"] != "working"])
+    assert "judged on the paper's method alone" in alone
     assert '<a href="06_strategies.html">' in html and "<em>why</em>" in html and "p2: <em>fails</em>" in html
     assert set(frame["verdict"]) <= set(ledger.VERDICTS)
 
@@ -104,6 +106,8 @@ def test_a_ledger_cell_shows_one_line_of_evidence_and_folds_the_rest():
 
     assert pages.one_line("success 98%; IQM 0.97") == "success 98% ..."
     assert pages.one_line("success 98%") == "success 98%"
+    assert pages.one_line("from 1,200 transitions (K: 2,000; and games) success 90%; more") == \
+        "from 1,200 transitions (K: 2,000; and games) success 90% ..."  # a "; " in brackets stays
     long = "word " * 60
     line = pages.one_line(long)
     assert line.endswith(" ...") and len(line) <= pages.EVIDENCE_CHARS + 4 and " wo ..." not in line
@@ -114,6 +118,7 @@ def test_a_ledger_cell_shows_one_line_of_evidence_and_folds_the_rest():
     shown, folded = cell.split("<details", 1)
     assert "success 10% ..." in shown and 'href="03_dkrc_control.html"' in shown and "swings up" not in shown
     assert "swings up" in folded and "[0.05, 0.20]" in folded and "settles in 3 s" in folded and "a note" in folded
+    assert "<summary>parts, intervals, all measured, note</summary>" in folded
 
 
 def test_a_figure_pasted_on_another_page_carries_its_image_and_a_real_alt_text():

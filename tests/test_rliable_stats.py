@@ -47,6 +47,14 @@ def test_the_same_scores_give_the_same_intervals_and_numpys_generator_is_left_as
     assert first.equals(rliable_stats.iqm_table(scores, reps=300))
     pi = rliable_stats.improvement_table(scores, [("a", "b")], reps=300)
     assert pi.equals(rliable_stats.improvement_table(scores, [("a", "b")], reps=300))
+    # a controller's interval and profile band are its own, whichever controllers share the table
+    alone = rliable_stats.iqm_table({"b": scores["b"]}, reps=300)
+    assert alone.loc["b"].equals(first.loc["b"])
+    taus = [0.0, 2.0, 5.0]
+    both = rliable_stats.performance_profiles(scores, taus, reps=200)
+    assert both["b"].equals(rliable_stats.performance_profiles({"b": scores["b"]}, taus, reps=200)["b"])
+    with pytest.raises(ValueError, match="no controller to summarise"):
+        rliable_stats.field_statistics({}, [])
 
 
 def test_a_performance_profile_is_the_share_of_runs_above_each_threshold():

@@ -31,6 +31,11 @@ def test_every_claim_has_a_rule_and_its_thresholds_say_why():
         V.threshold("x", "margin")
 
 
+PAPER_ALONE = {"lander-drift-not-decoder"}
+"""Claims about a DKRC controller judged on the paper's method alone: the working one reads its
+plans without a decoder."""
+
+
 def test_the_controllers_judged_are_those_the_registry_names():
     judged = 0
     for c in paper.claims():
@@ -39,6 +44,7 @@ def test_the_controllers_judged_are_those_the_registry_names():
         if methods.get("paper", "").startswith(named["paper"] + " ") or methods.get("paper") == named["paper"]:
             judged += 1
             assert all(methods[m].split()[0] == named[m] for m in methods), c["id"]
+            assert set(methods) == set(named) or c["id"] in PAPER_ALONE, c["id"]
     assert judged == 17  # every claim about a DKRC controller (not the lifts of chapter 2, not DDPG's own)
 
 

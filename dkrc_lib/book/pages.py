@@ -134,18 +134,24 @@ _VERDICT_COLOURS = {"reproduced": "#d9f2d9", "partly": "#fff2cc", "inconclusive"
                     "not reproduced": "#f8d7da", "not yet tested": "#eeeeee"}
 
 
-EVIDENCE_CHARS = 140
+EVIDENCE_CHARS = 200
 """Characters of the one line of evidence a ledger cell shows before its details are unfolded."""
 
 
 def one_line(text: str, limit: int = EVIDENCE_CHARS) -> str:
-    """The first clause of ``text`` (up to its first "; "), cut at a word to ``limit`` characters
-    with an ellipsis: the line of evidence a ledger cell shows folded."""
-    first = text.split("; ", 1)[0].strip()
+    """The first clause of ``text`` (up to its first "; " outside brackets: a chapter records what
+    a verdict rests on first), cut at a word to ``limit`` characters with an ellipsis: the line of
+    evidence a ledger cell shows folded."""
+    text, depth, end = text.strip(), 0, None
+    for i, ch in enumerate(text):
+        depth += {"(": 1, "[": 1, ")": -1, "]": -1}.get(ch, 0)
+        if depth <= 0 and text.startswith("; ", i):
+            end = i
+            break
+    first = text if end is None else text[:end]
     if len(first) <= limit:
-        return first + (" ..." if first != text.strip() else "")
-    cut = first[:limit].rsplit(" ", 1)[0]
-    return cut + " ..."
+        return first + (" ..." if end is not None else "")
+    return first[:limit].rsplit(" ", 1)[0] + " ..."
 
 
 def _verdict_cell(rows: list, link_suffix: str) -> str:
@@ -176,7 +182,10 @@ def _verdict_cell(rows: list, link_suffix: str) -> str:
         if row.note:
             details += f'<div class="verdict-note"><em>{escape(row.note)}</em></div>'
         if details:
-            html += f'<details class="verdict-details"><summary>parts, intervals, all measured</summary>{details}</details>'
+            folded = [w for w, there in (("parts", parts), ("intervals", row.intervals), ("all measured", row.measured),
+                                         ("note", row.note)) if there]
+            html += (f'<details class="verdict-details"><summary>{escape(", ".join(folded))}</summary>'
+                     f"{details}</details>")
         out.append(html)
     return "<hr>".join(out)
 
@@ -204,7 +213,9 @@ def report_table_html(frame: pd.DataFrame, link_suffix: str = ".html") -> str:
                  f"<td>{escape(str(first.paper))}</td>"]
         by_method = {m: [r for r in rows if r.method == m] for m in ("paper", "working")}
         if any(by_method.values()):
-            cells += [f"<td>{_verdict_cell(by_method[m], link_suffix)}</td>" for m in ("paper", "working")]
+            cells += [f"<td>{_verdict_cell(by_method[m], link_suffix)}</td>" if by_method[m] else
+                      '<td><span class="verdict-none">judged on the paper\'s method alone: the book\'s working'
+                      " method does not use that part of the recipe</span></td>" for m in ("paper", "working")]
         else:
             cells.append(f'<td colspan="2">{_verdict_cell(rows, link_suffix)}</td>')
         out.append("<tr>" + "".join(cells) + "</tr>")

@@ -3,8 +3,9 @@
 Since "Deep Reinforcement Learning at the Edge of the Statistical Precipice", methods trained on a
 few seeds are compared by
 
-* the **interquartile mean** (IQM) of the runs' scores, the mean of their middle half, with a
-  **stratified bootstrap** interval (the runs resampled within each task);
+* the **interquartile mean** (IQM) of the runs' scores: their mean once a quarter of the runs,
+  rounded down, is set aside at each end (scipy's ``trim_mean``; of 10 runs the middle 6, of 3
+  runs all), with a **stratified bootstrap** interval (the runs resampled within each task);
 * a **performance profile**: the share of runs whose score exceeds each threshold tau;
 * the **probability of improvement** P(X > Y): the chance that a run of X scores above a run of Y
   (the Mann-Whitney U statistic divided by the number of pairs), with its bootstrap interval.
@@ -18,8 +19,9 @@ the best and the worst quarter of the seeds aside, so one weak seed moves the me
 interval, not the IQM.
 
 rliable draws its resamples from NumPy's global generator (whatever ``random_state`` it is given),
-so every function here seeds it (:data:`BOOT_SEED`) for its call and restores it afterwards: the
-same scores give the same intervals.
+so every function here seeds it (:data:`BOOT_SEED`) for each controller's (or pair's) call and
+restores it afterwards: a controller's scores give the same interval whichever other controllers
+share its table.
 """
 
 from __future__ import annotations
@@ -113,14 +115,16 @@ def iqm_table(scores: Mapping[str, np.ndarray], reps: int = REPS) -> pd.DataFram
     from rliable import library as rly
 
     reps = check_int("reps", reps, minimum=100)
-    with _seeded_global_rng():
-        point, interval = rly.get_interval_estimates(dict(scores), _iqm, reps=reps,
-                                                     confidence_interval_size=LEVEL)
-    rows = [{"controller": name, "runs (training seeds)": len(s), "IQM": float(point[name][0]),
-             "IQM low": float(interval[name][0, 0]), "IQM high": float(interval[name][1, 0]),
-             "mean": float(np.mean(s))}
-            for name, s in scores.items()]
-    return pd.DataFrame(rows).set_index("controller")
+    rows = []
+    for name, s in scores.items():  # one seeded call each: a controller's interval is its own
+        with _seeded_global_rng():
+            point, interval = rly.get_interval_estimates({name: s}, _iqm, reps=reps,
+                                                         confidence_interval_size=LEVEL)
+        rows.append({"controller": name, "runs (training seeds)": len(s), "IQM": float(point[name][0]),
+                     "IQM low": float(interval[name][0, 0]), "IQM high": float(interval[name][1, 0]),
+                     "mean": float(np.mean(s))})
+    columns = ["controller", "runs (training seeds)", "IQM", "IQM low", "IQM high", "mean"]
+    return pd.DataFrame(rows, columns=columns).set_index("controller")
 
 
 def performance_profiles(scores: Mapping[str, np.ndarray], taus: Sequence[float],
@@ -133,12 +137,15 @@ def performance_profiles(scores: Mapping[str, np.ndarray], taus: Sequence[float]
     taus = np.asarray(taus, dtype=float)
     if taus.ndim != 1 or len(taus) < 2 or not np.all(np.diff(taus) > 0):
         raise ValueError("taus must be an increasing list of two or more thresholds")
-    with _seeded_global_rng():
-        profiles, cis = rly.create_performance_profile(dict(scores), taus, reps=check_int("reps", reps, minimum=100),
-                                                       confidence_interval_size=LEVEL)
-    return {name: pd.DataFrame({"share": profiles[name], "low": cis[name][0], "high": cis[name][1]},
-                               index=pd.Index(taus, name="tau"))
-            for name in scores}
+    reps = check_int("reps", reps, minimum=100)
+    out = {}
+    for name, s in scores.items():  # one seeded call each: a controller's band is its own
+        with _seeded_global_rng():
+            profiles, cis = rly.create_performance_profile({name: s}, taus, reps=reps,
+                                                           confidence_interval_size=LEVEL)
+        out[name] = pd.DataFrame({"share": profiles[name], "low": cis[name][0], "high": cis[name][1]},
+                                 index=pd.Index(taus, name="tau"))
+    return out
 
 
 def improvement_table(scores: Mapping[str, np.ndarray], pairs: Sequence[tuple[str, str]],
@@ -170,14 +177,16 @@ def field_statistics(raw: Mapping, names: Sequence[str], pairs: Sequence[tuple[s
     """The two tables a chapter shows, for both scores of :data:`SCORES` (from results keyed
     ``(controller, training seed)``): each controller's IQM with its interval, and for each
     ``(x, y)`` of ``pairs`` the probability that ``x`` improves on ``y``, with its interval."""
+    if not names:
+        raise ValueError("no controller to summarise (each needs two or more training seeds: with_runs)")
     iqm, improvement = [], []
     for key, score in SCORES.items():
         scores = run_scores(raw, names, key)
         t = iqm_table(scores, reps)
         fmt = "{:.0%}" if key == "successes" else "{:.1f}"
         iqm.append(pd.DataFrame({f"IQM ({score})": t["IQM"],
-                                 f"95% interval ({score})": [f"[{fmt.format(lo)}, {fmt.format(hi)}]" for lo, hi
-                                                            in zip(t["IQM low"], t["IQM high"])],
+                                 f"IQM 95% interval ({score})": [f"[{fmt.format(lo)}, {fmt.format(hi)}]"
+                                                                for lo, hi in zip(t["IQM low"], t["IQM high"])],
                                  f"mean ({score})": t["mean"]}))
         if pairs:
             p = improvement_table(scores, pairs, reps)
