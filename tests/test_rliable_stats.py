@@ -84,7 +84,7 @@ def test_controllers_with_one_seed_are_left_out_with_the_reason_and_few_seeds_tr
     assert rliable_stats.with_runs(raw, ["a", "b", "c"]) == (
         ["a"], {"b": "1 training seed in this profile", "c": "0 training seeds in this profile"})
     assert [rliable_stats.trimmed_per_side(n) for n in (2, 3, 4, 10)] == [0, 0, 1, 2]
-    table, improvement = rliable_stats.field_statistics(_raw({"a": [1, 2, 4], "b": [0, 1]}), ["a", "b"],
-                                                        [("a", "b")], reps=200)
+    _, _, table, improvement = rliable_stats.field_statistics(_raw({"a": [1, 2, 4], "b": [0, 1], "c": [5]}),
+                                                              ["a", "b", "c"], [("a", "b"), ("a", "c")], reps=200)
     assert table.loc["a", "IQM (mean return)"] == pytest.approx(7 / 3)  # three runs: the IQM is the mean
     assert table.loc["a", "training seeds"] == 3 and list(improvement.index) == [("a", "b")]

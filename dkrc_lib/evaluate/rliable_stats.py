@@ -27,7 +27,7 @@ share its table.
 from __future__ import annotations
 
 import contextlib
-from typing import Mapping, Sequence
+from typing import Mapping, NamedTuple, Sequence
 
 import numpy as np
 import pandas as pd
@@ -36,7 +36,7 @@ from ..config import check_int
 
 __all__ = ["versions", "with_runs", "trimmed_per_side", "REPS", "BOOT_SEED", "LEVEL", "SCORES", "run_scores", "iqm_table", "performance_profiles",
            "improvement_table",
-           "field_statistics"]
+           "field_statistics", "FieldStatistics"]
 
 REPS = 2_000
 """Bootstrap resamples of every interval: rliable's default for a performance profile (for an IQM its
@@ -172,16 +172,31 @@ def improvement_table(scores: Mapping[str, np.ndarray], pairs: Sequence[tuple[st
     return pd.DataFrame(rows).set_index(["x", "y"])
 
 
+class FieldStatistics(NamedTuple):
+    """What a chapter shows of the field's statistics (:func:`field_statistics`)."""
+
+    names: list[str]
+    """The controllers summarised: those with two or more training seeds."""
+    left_out: dict[str, str]
+    """The others, and why each is left out."""
+    iqm: pd.DataFrame
+    improvement: pd.DataFrame
+
+
 def field_statistics(raw: Mapping, names: Sequence[str], pairs: Sequence[tuple[str, str]] = (),
-                     reps: int = REPS) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """The two tables a chapter shows, for both scores of :data:`SCORES` (from results keyed
-    ``(controller, training seed)``): each controller's IQM with its interval, and for each
-    ``(x, y)`` of ``pairs`` the probability that ``x`` improves on ``y``, with its interval."""
-    if not names:
+                     reps: int = REPS) -> FieldStatistics:
+    """What a chapter shows, for both scores of :data:`SCORES` (from results keyed
+    ``(controller, training seed)``), of the controllers of ``names`` that have two or more
+    training seeds (:func:`with_runs`): each one's IQM with its interval, and for each ``(x, y)``
+    of ``pairs`` whose two controllers both have them, the probability that ``x`` improves on
+    ``y``, with its interval."""
+    kept, left_out = with_runs(raw, names)
+    if not kept:
         raise ValueError("no controller to summarise (each needs two or more training seeds: with_runs)")
+    pairs = [p for p in pairs if set(p) <= set(kept)]
     iqm, improvement = [], []
     for key, score in SCORES.items():
-        scores = run_scores(raw, names, key)
+        scores = run_scores(raw, kept, key)
         t = iqm_table(scores, reps)
         fmt = "{:.0%}" if key == "successes" else "{:.1f}"
         iqm.append(pd.DataFrame({f"IQM ({score})": t["IQM"],
@@ -189,11 +204,10 @@ def field_statistics(raw: Mapping, names: Sequence[str], pairs: Sequence[tuple[s
                                                                 for lo, hi in zip(t["IQM low"], t["IQM high"])],
                                  f"mean ({score})": t["mean"]}))
         if pairs:
-            p = improvement_table(scores, pairs, reps)
-            improvement.append(pd.DataFrame({f"P(x > y), {score}": p["P(x > y)"],
+            pi = improvement_table(scores, pairs, reps)
+            improvement.append(pd.DataFrame({f"P(x > y), {score}": pi["P(x > y)"],
                                              f"95% interval ({score})": [f"[{lo:.2f}, {hi:.2f}]" for lo, hi
-                                                                         in zip(p["low"], p["high"])]}))
-    runs = run_scores(raw, names)
+                                                                         in zip(pi["low"], pi["high"])]}))
     table = pd.concat(iqm, axis=1)
-    table.insert(0, "training seeds", [len(runs[n]) for n in table.index])
-    return table, (pd.concat(improvement, axis=1) if improvement else pd.DataFrame())
+    table.insert(0, "training seeds", t["runs (training seeds)"])
+    return FieldStatistics(kept, left_out, table, pd.concat(improvement, axis=1) if improvement else pd.DataFrame())
