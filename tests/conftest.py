@@ -19,6 +19,21 @@ import numpy as np
 import pytest
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _own_data_folder(tmp_path_factory):
+    """Every test of a process runs, unless it names its own, in this process's data folder: never in
+    the repository's ``data/`` (whose lock a running build holds, and which the tests of another
+    process would share) nor in a folder, an engine or a cluster the user's environment names."""
+    mp = pytest.MonkeyPatch()
+    from dkrc_lib import numerics
+
+    for name in [n for n in os.environ if n.startswith("DKRC_") and n != numerics.MODE_ENV]:  # read at import
+        mp.delenv(name)
+    mp.setenv("DKRC_DATA_DIR", str(tmp_path_factory.mktemp("data")))
+    yield
+    mp.undo()
+
+
 @pytest.fixture(autouse=True)
 def _fixed_seeds():
     random.seed(0)

@@ -64,7 +64,7 @@ def test_every_verdict_on_a_learned_model_shows_its_interval(book):
 @pytest.mark.book
 def test_a_build_killed_while_sphinx_writes_pages_builds_again(book):
     """The HTML build killed (SIGKILL of the command's group) once it has written pages: the next
-    strict build succeeds and writes every page (the next test builds it once more and checks them)."""
+    strict build succeeds and writes every page (the tests below check that build's pages)."""
     data = book.parent / "data"
     building = runs.start(["build", "--book-dir", str(book)], data)
     runs.kill_when(building, lambda: len(runs.files(book / "_build" / "html" / "chapters", "*.html")) >= 3)
@@ -122,8 +122,10 @@ def test_every_table_offered_for_download_opens_in_pandas_and_is_the_table_on_it
 
 @pytest.mark.book
 def test_book_builds_strictly_and_offline(book):
-    index = pipeline.build_book(book, strict=True)
-    html_dir = index.parent
+    """The strict build (the one after the killed build above, or one of its own when run alone)."""
+    html_dir = book / "_build" / "html"
+    if not (html_dir / "index.html").exists():
+        pipeline.build_book(book, strict=True)
     pages = list(html_dir.rglob("*.html"))
     assert len(pages) >= len(pipeline.chapters()) + 1
     remote = re.compile(r'<(?:script|link|img|iframe)[^>]+(?:src|href)="(?:https?:)?//', re.I)
