@@ -59,6 +59,10 @@ class Profile(Config):
     """Engine of the book's sweeps: ``"serial"`` or ``"ray"`` (local Ray, or RAY_ADDRESS)."""
     sweep_episodes: int = 20
     """Evaluation games of each task of the book's sweeps."""
+    field_reps: int = 2_000
+    """Bootstrap resamples of each of the field's intervals (rliable's IQM, performance profiles and
+    probability of improvement: :mod:`~dkrc_lib.evaluate.rliable_stats`). The book's own intervals
+    (:mod:`~dkrc_lib.evaluate.uncertainty`) are vectorised and keep their resamples in every profile."""
     dp_actions: int = 41
     """Torques on the grid of the dynamic-programming recursion."""
     dp_policy_actions: int = 161
@@ -134,6 +138,7 @@ class Profile(Config):
                      "episode_steps"):
             check_int(name, getattr(self, name))
         check_int("sweep_episodes", self.sweep_episodes)
+        check_int("field_reps", self.field_reps, minimum=100)
         check_int("verdict_seeds", self.verdict_seeds)
         check_int("first_seed", self.first_seed, minimum=0)
         check_int("reference_seeds", self.reference_seeds)
@@ -203,6 +208,7 @@ PROFILES: dict[str, Profile] = {
         angle_step_deg=10,
         sweep_engine="serial",
         sweep_episodes=2,
+        field_reps=200,
         lander_games=30,
         lander_faithful_games=10,
         lander_bilinear_steps=20,

@@ -17,6 +17,19 @@ def test_ran_with_shows_every_declared_parameter_with_its_value_in_effect():
         pages.ran_with_text("01_euler_lagrange", {"profile": "quick", "seed": 0})
 
 
+def test_a_kernel_of_the_pipeline_takes_the_parameters_it_declares_from_the_pipelines_note(monkeypatch):
+    """The note (pipeline.PARAMETERS_ENV) names what the chapter declares; a note about another
+    chapter (a kernel that runs a second chapter by hand) is not taken for this one's."""
+    namespace = {"profile": "quick", "seed": 3, "n_checks": 12}
+    read = pages.ran_with_text("01_euler_lagrange", namespace)  # no note: read from the chapter
+    monkeypatch.setenv(pipeline.PARAMETERS_ENV, "01_euler_lagrange:profile,seed,n_checks")
+    assert pages.ran_with_text("01_euler_lagrange", namespace) == read
+    monkeypatch.setenv(pipeline.PARAMETERS_ENV, "01_euler_lagrange:profile")
+    assert pages.ran_with_text("01_euler_lagrange", namespace) == "ran with profile=quick"  # the note is used
+    monkeypatch.setenv(pipeline.PARAMETERS_ENV, "09_sample_efficiency:profile,seed,transitions")
+    assert pages.ran_with_text("01_euler_lagrange", namespace) == read
+
+
 def test_tables_are_rounded_and_refuse_unknown_columns():
     frame = pd.DataFrame({"mean return": [-1556.207373], "success rate": [0.25], "name": ["x"]})
     html = pages.table(frame, {"success rate": "{:.0%}"}, precision=1).to_html()

@@ -33,10 +33,19 @@ def ran_with_text(chapter: str, namespace: Mapping) -> str:
     return "ran with " + ", ".join(_assignments(chapter, namespace))
 
 
-def _assignments(chapter: str, namespace: Mapping) -> list[str]:
-    from .pipeline import chapter_parameters
+def _declared(chapter: str) -> list[str]:
+    """The names of the parameters ``chapter`` declares: from the pipeline's note to the kernel
+    (:data:`~dkrc_lib.book.pipeline.PARAMETERS_ENV`) when it names this chapter, else read from it."""
+    from .pipeline import PARAMETERS_ENV, chapter_parameters
 
-    names = list(chapter_parameters(chapter))
+    stem, _, names = os.environ.get(PARAMETERS_ENV, "").partition(":")
+    if stem == chapter and names:
+        return names.split(",")
+    return list(chapter_parameters(chapter))
+
+
+def _assignments(chapter: str, namespace: Mapping) -> list[str]:
+    names = _declared(chapter)
     missing = [n for n in names if n not in namespace]
     if missing:
         raise KeyError(f"chapter {chapter}: parameters {missing} are not defined in the namespace given")

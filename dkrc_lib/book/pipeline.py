@@ -62,6 +62,12 @@ BOOK_DIR = REPO_ROOT / "book"
 BOOK_DIR_ENV = "DKRC_BOOK_DIR"
 """Environment variable naming the book folder a chapter's kernel runs for (set by
 :func:`run_chapter`; unset, :data:`BOOK_DIR`): its tables' CSV files go there."""
+PARAMETERS_ENV = "DKRC_CHAPTER_PARAMETERS"
+"""Environment variable with the chapter a kernel runs and the names of its parameters
+(``"03_dkrc_control:profile,seed"``), set by :func:`run_chapter`: the kernel's line "This page ran
+with ..." (:func:`dkrc_lib.book.pages.ran_with`) takes them from it instead of reading the chapter
+with jupytext, whose import (nbformat's jsonschema) costs seconds. Unset (a chapter opened in
+JupyterLab), the kernel reads the chapter."""
 DOWNLOADS = Path("_static") / "downloads"
 """Where in the book folder the tables' CSV files go (:func:`dkrc_lib.book.pages.download`;
 Sphinx copies ``_static`` beside the pages)."""
@@ -288,7 +294,8 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
     from papermill.exceptions import PapermillExecutionError
 
     (stem,) = resolve_chapters([stem])
-    parameters = check_parameters(stem, chapter_parameters(stem), parameters)
+    declared = chapter_parameters(stem)
+    parameters = check_parameters(stem, declared, parameters)
     book_dir = Path(book_dir)
     output = book_dir / "chapters" / f"{stem}.ipynb"
     failed = book_dir / "_failed" / f"{stem}.ipynb"
@@ -302,9 +309,11 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
         source, executed = Path(tmp) / f"{stem}.ipynb", Path(tmp) / f"{stem}.executed.ipynb"
         reads_log = Path(tmp) / "reads.txt"
         jupytext.write(_with_module_record(notebook), source)
-        previous_log, previous_book = os.environ.get(READS_ENV), os.environ.get(BOOK_DIR_ENV)
-        os.environ[READS_ENV] = str(reads_log)  # the kernel inherits it and lists the files it reads
-        os.environ[BOOK_DIR_ENV] = str(book_dir.resolve())  # and writes its tables' CSV there
+        kernel_env = {READS_ENV: str(reads_log),  # the kernel inherits it and lists the files it reads,
+                      BOOK_DIR_ENV: str(book_dir.resolve()),  # writes its tables' CSV there
+                      PARAMETERS_ENV: f"{stem}:{','.join(declared)}"}  # and says what it ran with
+        previous = {name: os.environ.get(name) for name in kernel_env}
+        os.environ.update(kernel_env)
         for name, value in KERNEL_ENV.items():
             os.environ.setdefault(name, value)
         try:
@@ -333,7 +342,7 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
                 what = f"did not run to the end: {type(err).__name__}: {err}"
             raise ChapterFailed(f"chapter {stem} {what}\n{kept}the chapter's page was removed") from None
         finally:
-            for name, value in ((READS_ENV, previous_log), (BOOK_DIR_ENV, previous_book)):
+            for name, value in previous.items():
                 if value is None:
                     os.environ.pop(name, None)
                 else:

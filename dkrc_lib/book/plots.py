@@ -83,11 +83,15 @@ def seed_spread(per_seed, by: str, panels: list[tuple[str, str, float]], order: 
     return fig, axes
 
 
-def performance_profiles(raw, names: list[str], labels: dict | None = None, optimum: float | None = None):
-    """rliable's performance profiles of each controller's training seeds, one panel per score (left: the share of seeds whose success rate exceeds each threshold; right:
-    whose mean return does), with their 95% bootstrap bands; the optimum's return, if
-    given, as a dotted line."""
+def performance_profiles(raw, names: list[str], labels: dict | None = None, optimum: float | None = None,
+                         reps: int | None = None):
+    """rliable's performance profiles of each controller's training seeds, one panel per score (left:
+    the share of seeds whose success rate exceeds each threshold; right: whose mean return does), with
+    their 95% bootstrap bands of ``reps`` resamples (:data:`~dkrc_lib.evaluate.rliable_stats.REPS` if
+    None); the optimum's return, if given, as a dotted line."""
     from ..evaluate import rliable_stats
+
+    reps = rliable_stats.REPS if reps is None else reps
 
     labels = labels or {}
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
@@ -101,7 +105,7 @@ def performance_profiles(raw, names: list[str], labels: dict | None = None, opti
             lo, hi = values.min(), max(values.max(), optimum if optimum is not None else values.max())
             pad = 0.05 * (hi - lo) + 1e-9
             taus = np.linspace(lo - pad, hi + pad, 81)
-        for i, (name, prof) in enumerate(rliable_stats.performance_profiles(scores, taus).items()):
+        for i, (name, prof) in enumerate(rliable_stats.performance_profiles(scores, taus, reps).items()):
             label = f"{labels.get(name, name)} ({len(scores[name])} seeds)"
             ax.step(prof.index, prof["share"], where="post", c=f"C{i}", label=label)
             ax.fill_between(prof.index, prof["low"], prof["high"], step="post", color=f"C{i}", alpha=0.15)

@@ -16,9 +16,6 @@ SUCCESS_SPEED = 0.5
 """... and |thetadot| <= SUCCESS_SPEED rad/s ..."""
 SUCCESS_STEPS = 20
 """... at every one of its last SUCCESS_STEPS steps."""
-IDENTITY_MARGIN = 0.05
-"""A matrix scores "about as high" as another on eq. pcc when its r is at most this much lower
-(the paper's A_DKRC against the identity, chapters 1 and 2)."""
 
 
 def pcc(A, B) -> float:
