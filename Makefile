@@ -19,12 +19,14 @@ PIP := $(PY) -m pip --disable-pip-version-check
 
 # (Re)create the environment when the lock or the project file is newer than it: uv installs the
 # lock's pins in seconds where pip takes minutes (with pip's find-links, from PIP_FIND_LINKS or pip's
-# configuration); pip does when uv cannot.
+# configuration); pip does when uv cannot. Both compile the packages' bytecode at install: where
+# PYTHONDONTWRITEBYTECODE is set, Python never writes it, and every kernel, worker and command would
+# compile torch, SciPy and the rest again at each import.
 $(STAMP): environment.lock pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@test -x $(UV) || $(PIP) install --quiet uv==$(UV_VERSION) || echo "could not install uv: pip installs the lock"
 	@if test -x $(UV) && UV_FIND_LINKS="$${UV_FIND_LINKS:-$${PIP_FIND_LINKS:-$$($(PIP) config get global.find-links 2>/dev/null)}}" $(UV) pip install --quiet \
-			--python $(PY) -r environment.lock; then echo "installed environment.lock with uv $(UV_VERSION)"; \
+			--compile-bytecode --python $(PY) -r environment.lock; then echo "installed environment.lock with uv $(UV_VERSION)"; \
 	else echo "installing environment.lock with pip"; $(PIP) install --quiet -r environment.lock; fi
 	$(PIP) install --quiet --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
