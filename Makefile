@@ -17,16 +17,19 @@ UV := $(VENV)/bin/uv
 UV_VERSION := 0.13.15
 PIP := $(PY) -m pip --disable-pip-version-check
 
+# Python writes the bytecode of what it imports (once: uv installs none), also where the environment
+# sets PYTHONDONTWRITEBYTECODE: without it, every kernel, worker and command compiles torch, SciPy and
+# the rest again at each import (13 s a process).
+unexport PYTHONDONTWRITEBYTECODE
+
 # (Re)create the environment when the lock or the project file is newer than it: uv installs the
 # lock's pins in seconds where pip takes minutes (with pip's find-links, from PIP_FIND_LINKS or pip's
-# configuration); pip does when uv cannot. Both compile the packages' bytecode at install: where
-# PYTHONDONTWRITEBYTECODE is set, Python never writes it, and every kernel, worker and command would
-# compile torch, SciPy and the rest again at each import.
+# configuration); pip does when uv cannot.
 $(STAMP): environment.lock pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	@test -x $(UV) || $(PIP) install --quiet uv==$(UV_VERSION) || echo "could not install uv: pip installs the lock"
 	@if test -x $(UV) && UV_FIND_LINKS="$${UV_FIND_LINKS:-$${PIP_FIND_LINKS:-$$($(PIP) config get global.find-links 2>/dev/null)}}" $(UV) pip install --quiet \
-			--compile-bytecode --python $(PY) -r environment.lock; then echo "installed environment.lock with uv $(UV_VERSION)"; \
+			--python $(PY) -r environment.lock; then echo "installed environment.lock with uv $(UV_VERSION)"; \
 	else echo "installing environment.lock with pip"; $(PIP) install --quiet -r environment.lock; fi
 	$(PIP) install --quiet --no-deps --no-build-isolation -e .
 	@touch $(STAMP)
