@@ -59,6 +59,9 @@ class Profile(Config):
     """Engine of the book's sweeps: ``"serial"`` or ``"ray"`` (local Ray, or RAY_ADDRESS)."""
     sweep_episodes: int = 20
     """Evaluation games of each task of the book's sweeps."""
+    animation_frames: int = 100
+    """At most this many frames of each animation of games (an animation draws fewer when its own limit
+    is lower)."""
     field_reps: int = 2_000
     """Bootstrap resamples of each of the field's intervals (rliable's IQM, performance profiles and
     probability of improvement: :mod:`~dkrc_lib.evaluate.rliable_stats`). The book's own intervals
@@ -139,6 +142,7 @@ class Profile(Config):
             check_int(name, getattr(self, name))
         check_int("sweep_episodes", self.sweep_episodes)
         check_int("field_reps", self.field_reps, minimum=100)
+        check_int("animation_frames", self.animation_frames, minimum=2)
         check_int("verdict_seeds", self.verdict_seeds)
         check_int("first_seed", self.first_seed, minimum=0)
         check_int("reference_seeds", self.reference_seeds)
@@ -209,6 +213,7 @@ PROFILES: dict[str, Profile] = {
         sweep_engine="serial",
         sweep_episodes=2,
         field_reps=200,
+        animation_frames=25,
         lander_games=30,
         lander_faithful_games=10,
         lander_bilinear_steps=20,
