@@ -1,6 +1,7 @@
 """Shared fixtures: fixed seeds for every test, a private data folder, a tiny run profile, a Ray head."""
 
 import dkrc_lib  # noqa: F401  (first: it pins the numeric libraries' paths before they load)
+from dkrc_lib import numerics
 
 import contextlib
 import os
@@ -25,8 +26,6 @@ def _own_data_folder(tmp_path_factory):
     the repository's ``data/`` (whose lock a running build holds, and which the tests of another
     process would share) nor in a folder, an engine or a cluster the user's environment names."""
     mp = pytest.MonkeyPatch()
-    from dkrc_lib import numerics
-
     for name in [n for n in os.environ if n.startswith("DKRC_") and n != numerics.MODE_ENV]:  # read at import
         mp.delenv(name)
     mp.setenv("DKRC_DATA_DIR", str(tmp_path_factory.mktemp("data")))

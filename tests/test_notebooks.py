@@ -61,6 +61,15 @@ def test_every_verdict_on_a_learned_model_shows_its_interval(book):
     assert NOT_LEARNED <= set(tested["id"])  # the exemptions are claims the book does test
 
 
+def _built(book):
+    """The book's HTML folder: the strict build the tests before made (the one after the killed
+    build), or one of its own when a test runs alone."""
+    html_dir = book / "_build" / "html"
+    if not (html_dir / "index.html").exists():
+        pipeline.build_book(book, strict=True)
+    return html_dir
+
+
 @pytest.mark.book
 def test_a_build_killed_while_sphinx_writes_pages_builds_again(book):
     """The HTML build killed (SIGKILL of the command's group) once it has written pages: the next
@@ -90,9 +99,7 @@ def test_every_table_offered_for_download_opens_in_pandas_and_is_the_table_on_it
     that row's label among its values; the status page links the environment."""
     import pandas as pd
 
-    html_dir = book / "_build" / "html"
-    if not (html_dir / "index.html").exists():
-        pipeline.build_book(book, strict=True)
+    html_dir = _built(book)
     found = set()
     for page in sorted(html_dir.rglob("*.html")):
         text = page.read_text()
@@ -122,10 +129,7 @@ def test_every_table_offered_for_download_opens_in_pandas_and_is_the_table_on_it
 
 @pytest.mark.book
 def test_book_builds_strictly_and_offline(book):
-    """The strict build (the one after the killed build above, or one of its own when run alone)."""
-    html_dir = book / "_build" / "html"
-    if not (html_dir / "index.html").exists():
-        pipeline.build_book(book, strict=True)
+    html_dir = _built(book)
     pages = list(html_dir.rglob("*.html"))
     assert len(pages) >= len(pipeline.chapters()) + 1
     remote = re.compile(r'<(?:script|link|img|iframe)[^>]+(?:src|href)="(?:https?:)?//', re.I)
@@ -200,8 +204,6 @@ def test_every_page_reads_right_in_a_real_browser(book):
     why_not = browser.available()
     if why_not:
         pytest.skip(f"no browser: {why_not}")
-    html_dir = book / "_build" / "html"
-    if not (html_dir / "index.html").exists():
-        pipeline.build_book(book, strict=True)
+    html_dir = _built(book)
     assert len(browser.pages(html_dir)) >= len(pipeline.chapters()) + 1
     assert browser.check_book(html_dir, animated=ANIMATED) == {}

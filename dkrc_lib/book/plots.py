@@ -6,6 +6,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ..envs import DT
+from ..evaluate import rliable_stats
 
 __all__ = ["angle_0_2pi", "trajectory_panels", "training_curves", "seed_spread", "performance_profiles"]
 
@@ -84,15 +85,10 @@ def seed_spread(per_seed, by: str, panels: list[tuple[str, str, float]], order: 
 
 
 def performance_profiles(raw, names: list[str], labels: dict | None = None, optimum: float | None = None,
-                         reps: int | None = None):
+                         reps: int = rliable_stats.REPS):
     """rliable's performance profiles of each controller's training seeds, one panel per score (left:
     the share of seeds whose success rate exceeds each threshold; right: whose mean return does), with
-    their 95% bootstrap bands of ``reps`` resamples (:data:`~dkrc_lib.evaluate.rliable_stats.REPS` if
-    None); the optimum's return, if given, as a dotted line."""
-    from ..evaluate import rliable_stats
-
-    reps = rliable_stats.REPS if reps is None else reps
-
+    their 95% bootstrap bands of ``reps`` resamples; the optimum's return, if given, as a dotted line."""
     labels = labels or {}
     fig, axes = plt.subplots(1, 2, figsize=(11, 3.6))
     for ax, key in zip(axes, ("successes", "returns")):
