@@ -1,10 +1,15 @@
 """Every chapter executed by papermill in the quick profile, then a strict book build.
 
-The chapters run in book order into a temporary book folder, with generated data
-in a temporary folder too, so nothing from an earlier build is reused.
+The chapters run into a temporary book folder, with generated data in a temporary folder too, so
+nothing from an earlier build is reused; two at a time, each once the chapters it builds on are
+done (``pipeline.BUILDS_ON``), as a chapter's quick kernel mostly keeps one core busy.
 """
 
+import json
+import os
+
 import re
+from pathlib import Path
 
 import jupytext
 import pytest
@@ -30,11 +35,53 @@ def book(tmp_path_factory):
         yield pipeline.prepare_book_dir(root / "book")
 
 
+@pytest.fixture(scope="module")
+def executed(book):
+    """Every chapter run, two side by side; the error that stopped the run, or None."""
+    try:
+        pipeline.run_chapters(None, "quick", book, echo=lambda *a, **k: None, jobs=2)
+    except pipeline.ChapterFailed as err:
+        return str(err)
+    return None
+
+
 @pytest.mark.parametrize("chapter", pipeline.chapters())
-def test_chapter_executes(book, chapter):
-    pipeline.run_chapters([chapter], "quick", book, echo=lambda *a, **k: None)
-    assert (book / "chapters" / f"{chapter}.ipynb").exists()
-    assert not (book / "_failed" / f"{chapter}.ipynb").exists()
+def test_chapter_executes(book, executed, chapter):
+    assert not (book / "_failed" / f"{chapter}.ipynb").exists(), executed
+    assert (book / "chapters" / f"{chapter}.ipynb").exists(), executed or f"{chapter} did not run"
+
+
+def _windows(book) -> dict[str, tuple[float, float]]:
+    """Each chapter's run: when it started and ended (its executed notebook's time, less its wall time)."""
+    out = {}
+    for stem in pipeline.chapters():
+        end = os.path.getmtime(book / "chapters" / f"{stem}.ipynb")
+        seconds = json.loads((book / "_stamps" / f"{stem}.json").read_text())["run"]["seconds"]
+        out[stem] = (end - seconds, end)
+    return out
+
+
+def test_chapters_run_side_by_side_read_nothing_the_other_made_meanwhile(book, executed):
+    """``pipeline.BUILDS_ON`` names every chapter a chapter reuses: of two chapters that ran at the
+    same time, neither read a model or a game the other wrote meanwhile (a file of the data folder
+    written after both had started)."""
+    assert executed is None, executed
+    windows = _windows(book)
+    data = (book.parent / "data").resolve()
+    made = {}  # per chapter, the data files it read that were written while it ran
+    for stem, (start, _) in windows.items():
+        reads = json.loads((book / "_stamps" / f"{stem}.json").read_text())["inputs"]["reads"]
+        made[stem] = {p for p in reads if Path(p).is_relative_to(data) and os.path.getmtime(p) > start + 2.0}
+    pairs = [(a, b) for a in windows for b in windows if a < b
+             and windows[a][0] < windows[b][1] and windows[b][0] < windows[a][1]]
+    assert pairs, "no two chapters ran at the same time"
+    shared = {(a, b): sorted(Path(p).name for p in (made[a] | made[b]) & (_reads(book, a) & _reads(book, b)))
+              for a, b in pairs}
+    assert {pair: files for pair, files in shared.items() if files} == {}
+
+
+def _reads(book, stem) -> set[str]:
+    return set(json.loads((book / "_stamps" / f"{stem}.json").read_text())["inputs"]["reads"])
 
 
 def test_every_written_chapter_records_its_claims(book):

@@ -2,6 +2,7 @@
 
 import json
 import re
+import shutil
 import textwrap
 
 import pytest
@@ -244,6 +245,45 @@ def test_a_run_not_on_a_terminal_logs_a_line_per_chapter_start_and_end_and_spars
         with pytest.raises(ValueError, match="DKRC_PROGRESS_SECONDS must be a number of seconds above 0"):
             pipeline.run_chapters(["01_tiny"], "quick", tmp_path / "book", force=True,
                                   echo=lambda *a, **k: pytest.fail("a chapter started"))
+
+
+TIMED = TINY.replace('print("ran with", profile, seed)',
+                     "import os, time; t0 = time.time(); time.sleep(1.0); "
+                     "print(os.environ['DKRC_CHAPTER_PARAMETERS'], t0, time.time())")
+
+
+def _ran(book, stem) -> tuple[str, float, float]:
+    """What a TIMED chapter printed: the chapter its kernel was told it runs, when its cell began and ended."""
+    (cell,) = [c for c in json.loads((book / "chapters" / f"{stem}.ipynb").read_text())["cells"]
+               if c["cell_type"] == "code" and "time.sleep" in "".join(c["source"])]
+    told, start, end = "".join(cell["outputs"][0]["text"]).split()
+    return told.split(":")[0], float(start), float(end)
+
+
+def test_chapters_side_by_side_wait_for_those_they_build_on_and_a_failure_starts_no_other(
+        notebooks, tmp_path, monkeypatch, data_dir):
+    """``jobs=2``: a chapter that builds on none runs beside the first; one that builds on the first
+    starts after it ends; each kernel is told its own chapter. When the first fails, the chapter
+    beside it runs to its end, the one that builds on it never starts, and the failure is raised."""
+    for stem in ("01_first", "02_beside", "03_after_first"):
+        (notebooks / f"{stem}.md").write_text(TIMED)
+    monkeypatch.setattr(pipeline, "BUILDS_ON", {"03_after_first": ("01_first",)})
+    book, lines = tmp_path / "book", []
+    pipeline.run_chapters(None, "quick", book, echo=lambda text, **_: lines.append(text), jobs=2)
+    ran = {stem: _ran(book, stem) for stem in ("01_first", "02_beside", "03_after_first")}
+    assert all(told == stem for stem, (told, _, _) in ran.items()), ran
+    assert ran["02_beside"][1] < ran["01_first"][2] and ran["01_first"][1] < ran["02_beside"][2]  # side by side
+    assert ran["03_after_first"][1] > ran["01_first"][2]
+    assert "[2] 02_beside (profile quick) starts beside 01_first" in lines, lines
+    assert None not in pipeline.read_timings("quick", list(ran)).values()
+
+    (notebooks / "01_first.md").write_text(TIMED.replace("fail = False", "fail = True"))
+    shutil.rmtree(book)
+    with pytest.raises(pipeline.ChapterFailed, match="01_first"):
+        pipeline.run_chapters(None, "quick", book, echo=lambda *a, **k: None, jobs=2, force=True)
+    assert not (book / "chapters" / "01_first.ipynb").exists()
+    assert not (book / "chapters" / "03_after_first.ipynb").exists()
+    assert (book / "chapters" / "02_beside.ipynb").exists()  # it had started: it ran to its end
 
 
 DYING = TINY.replace('raise RuntimeError("the chapter broke")', "import os; os._exit(1)")

@@ -19,6 +19,7 @@ strict Jupyter Book build whose warnings are reported as :class:`BuildFailed`.
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import logging
 import os
@@ -31,7 +32,7 @@ import time
 from pathlib import Path
 
 from ..artifacts import ArtifactError, atomic_write_bytes, read_json, write_json
-from ..config import check_choice
+from ..config import check_choice, check_int
 from ..reads import READS_ENV, modules_of, reads_of
 from .inputs import fingerprint
 from .parameters import Parameter, check_parameters, read_parameters
@@ -108,10 +109,11 @@ def progress_seconds() -> float:
     return every
 
 
-def _kernel_manager(socket_dir: str):
+def _kernel_manager(socket_dir: str, env: dict[str, str]):
     """The kernel manager class of a chapter's run: its kernel talks to papermill over Unix sockets
     in ``socket_dir`` (ZeroMQ's IPC transport), not over TCP on localhost, for which ipykernel warns
-    that the connection is unencrypted (the warning's own remedy)."""
+    that the connection is unencrypted (the warning's own remedy), and starts with this process's
+    environment plus ``env`` (the chapter's own variables: two chapters may run side by side)."""
     from jupyter_client.manager import AsyncKernelManager
     from traitlets import default
 
@@ -123,6 +125,10 @@ def _kernel_manager(socket_dir: str):
         @default("ip")
         def _ip_default(self):  # the sockets' path prefix under IPC
             return str(Path(socket_dir) / "kernel")
+
+        async def _async_pre_start_kernel(self, **kw):
+            kw["env"] = {**KERNEL_ENV, **kw.get("env", os.environ), **env}
+            return await super()._async_pre_start_kernel(**kw)
 
     return IPCKernelManager
 
@@ -274,12 +280,15 @@ class _KnownParameters(logging.Filter):
 logging.getLogger("papermill").addFilter(_KnownParameters())
 
 
-def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_DIR) -> Path:
+def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_DIR,
+                progress: bool = True) -> Path:
     """Execute one chapter with papermill; returns the executed notebook.
 
     ``parameters`` are checked against the chapter's declared ones first. The
     notebook is executed into a temporary file and published under
-    ``<book>/chapters/`` only when every cell ran.
+    ``<book>/chapters/`` only when every cell ran. With ``progress``, a bar on a terminal
+    (elsewhere a line every :func:`progress_seconds`) says which cell runs; without, the caller
+    reports progress (:func:`run_chapters` does, for chapters run side by side).
 
     Raises
     ------
@@ -303,26 +312,23 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
     stamp.unlink(missing_ok=True)
     notebook = jupytext.read(NOTEBOOK_DIR / f"{stem}.md")
     start = time.perf_counter()
-    on_terminal = sys.stderr.isatty()
+    on_terminal = progress and sys.stderr.isatty()
     with tempfile.TemporaryDirectory() as tmp, open(os.devnull, "w") as hidden, \
-            _Heartbeat(5.0 if on_terminal else progress_seconds(), lines=not on_terminal):
+            (_Heartbeat(5.0 if on_terminal else progress_seconds(), lines=not on_terminal) if progress
+             else contextlib.nullcontext()):
         source, executed = Path(tmp) / f"{stem}.ipynb", Path(tmp) / f"{stem}.executed.ipynb"
         reads_log = Path(tmp) / "reads.txt"
         jupytext.write(_with_module_record(notebook), source)
         kernel_env = {READS_ENV: str(reads_log),  # the kernel inherits it and lists the files it reads,
                       BOOK_DIR_ENV: str(book_dir.resolve()),  # writes its tables' CSV there
                       PARAMETERS_ENV: f"{stem}:{','.join(declared)}"}  # and says what it ran with
-        previous = {name: os.environ.get(name) for name in kernel_env}
-        os.environ.update(kernel_env)
-        for name, value in KERNEL_ENV.items():
-            os.environ.setdefault(name, value)
         try:
             pm.execute_notebook(
                 str(source),
                 str(executed),
                 parameters=parameters,
                 kernel_name="python3",
-                kernel_manager_class=_kernel_manager(tmp),
+                kernel_manager_class=_kernel_manager(tmp, kernel_env),
                 cwd=str(REPO_ROOT),
                 progress_bar={"desc": stem, "leave": False, "dynamic_ncols": True} if on_terminal
                 else {"desc": stem, "file": hidden},  # not a terminal: the heartbeat's lines instead
@@ -341,12 +347,6 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
             else:
                 what = f"did not run to the end: {type(err).__name__}: {err}"
             raise ChapterFailed(f"chapter {stem} {what}\n{kept}the chapter's page was removed") from None
-        finally:
-            for name, value in previous.items():
-                if value is None:
-                    os.environ.pop(name, None)
-                else:
-                    os.environ[name] = value
         _publishable(executed)
         output.parent.mkdir(parents=True, exist_ok=True)
         shutil.move(executed, output)
@@ -507,12 +507,16 @@ def run_chapters(
     force: bool = False,
     engine: str | None = None,
     address: str | None = None,
+    jobs: int = 1,
 ) -> dict[str, float]:
     """Execute chapters in book order; returns the wall times (seconds) of those executed.
 
     ``seed`` is the training seed a chapter shows in detail (default: the profile's first seed).
     ``engine`` and ``address`` choose where the chapters' trainings and games run
     (:mod:`dkrc_lib.workers`; None: ``$DKRC_ENGINE``, by default the local worker pool).
+    ``jobs`` chapters run side by side, each once the chapters it builds on (:data:`BUILDS_ON`)
+    are done: the test suite's quick chapters, whose kernels use a core each, do; the book's own
+    build runs one at a time (``jobs=1``), so that the speeds it measures have no neighbour.
 
     Everything is checked (profile, chapter names, parameters) before the first
     chapter runs. A chapter whose inputs are unchanged since its last successful run
@@ -525,8 +529,10 @@ def run_chapters(
     stems = resolve_chapters(names)
     plan = plan_parameters(stems, profile, seed, extra)
     progress_seconds()  # a bad interval is refused before any chapter runs
+    jobs = check_int("jobs", jobs)
     with _engine(engine, address):
-        durations = _run_all(stems, plan, profile, prepare_book_dir(book_dir), echo, force)
+        run = _run_all if jobs == 1 else functools.partial(_run_side_by_side, jobs=jobs)
+        durations = run(stems, plan, profile, prepare_book_dir(book_dir), echo, force)
     if durations:
         echo("time per chapter: " + ", ".join(f"{s} {t:.0f} s" for s, t in durations.items())
              + f"; {sum(durations.values()):.0f} s in all", flush=True)
@@ -549,6 +555,68 @@ def _run_all(stems, plan, profile, book_dir, echo, force) -> dict[str, float]:
         write_json(_timing_path(profile, stem), {"chapter": stem, "seconds": round(durations[stem], 1)})
         echo(f"[{i}/{len(stems)}] {stem} done in {durations[stem]:.1f} s: "
              f"{_what_it_did(stem, book_dir, before, _work_files(profile))}", flush=True)
+    return durations
+
+
+BUILDS_ON = {
+    "03_dkrc_control": ("02_dkrc_model",),
+    "04_lifted_mpc": ("02_dkrc_model", "03_dkrc_control"),
+    "06_strategies": ("02_dkrc_model", "03_dkrc_control", "05_ddpg"),
+    "07_robustness": ("02_dkrc_model", "03_dkrc_control", "05_ddpg"),
+    "09_sample_efficiency": ("02_dkrc_model", "03_dkrc_control", "05_ddpg"),
+    "99_report": "every chapter",
+}
+"""The chapters whose models and games a chapter reuses (what its stamp's reads hold of theirs); a
+chapter not named builds on none. Side by side (:func:`run_chapters`' ``jobs``), a chapter starts
+once those are done, so that no two kernels train the same model; ``tests/test_notebooks.py``
+checks that the chapters run side by side read nothing the other made meanwhile."""
+
+
+def _builds_on(stem: str, stems: list[str]) -> set[str]:
+    """Of ``stems``, those that ``stem`` must wait for (its :data:`BUILDS_ON`, all for the report)."""
+    needs = BUILDS_ON.get(stem, ())
+    return {s for s in stems if s != stem} if needs == "every chapter" else set(needs) & set(stems)
+
+
+def _run_side_by_side(stems, plan, profile, book_dir, echo, force, jobs: int) -> dict[str, float]:
+    """:func:`_run_all`, ``jobs`` chapters at a time in threads (each waits on its kernel), each
+    started in book order once the chapters it builds on are done. One line a chapter at its start
+    and end, a line per running chapter every :func:`progress_seconds`. A failure lets the running
+    chapters end, starts no other and is raised."""
+    import concurrent.futures as cf
+
+    todo = [s for s in stems if force or not is_up_to_date(s, plan[s], book_dir)]
+    for stem in sorted(set(stems) - set(todo), key=stems.index):
+        echo(f"{stem}: inputs unchanged since its last run, not executed again", flush=True)
+    durations, running, failure = {}, {}, None
+
+    def one(stem: str) -> float:
+        start = time.perf_counter()
+        run_chapter(stem, plan[stem], book_dir, progress=False)
+        return time.perf_counter() - start
+
+    with cf.ThreadPoolExecutor(jobs) as pool, _Heartbeat(progress_seconds(), lines=True):
+        while (todo and failure is None) or running:
+            ready = [s for s in todo if not (_builds_on(s, stems) & (set(todo) | set(running.values())))]
+            while failure is None and ready and len(running) < jobs:
+                stem = ready.pop(0)
+                todo.remove(stem)
+                echo(f"[{len(durations) + len(running) + 1}] {stem} (profile {profile}) starts beside "
+                     f"{', '.join(running.values()) or 'no other chapter'}", flush=True)
+                running[pool.submit(one, stem)] = stem
+            assert running, f"chapters waiting on each other: {todo}"
+            done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
+            for future in done:
+                stem = running.pop(future)
+                try:
+                    durations[stem] = future.result()
+                except BaseException as err:  # noqa: BLE001 (raised below, once the others are done)
+                    failure = failure or err
+                    continue
+                write_json(_timing_path(profile, stem), {"chapter": stem, "seconds": round(durations[stem], 1)})
+                echo(f"{stem} done in {durations[stem]:.1f} s", flush=True)
+    if failure is not None:
+        raise failure
     return durations
 
 
