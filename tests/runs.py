@@ -1,5 +1,8 @@
 """Running ``python -m dkrc_lib`` as a user would and killing it at a chosen point: the helpers of the
-fault tests (``tests/test_resume.py``, ``tests/test_notebooks.py``'s killed HTML build)."""
+fault tests (``tests/test_resume.py``, ``tests/test_engine_ray.py``, ``tests/test_notebooks.py``'s killed
+HTML build), and what two runs of a chapter must agree on."""
+
+import json
 
 import os
 import signal
@@ -13,12 +16,19 @@ from conftest import own_processes
 from dkrc_lib.book import pipeline
 
 
-def start(args: list, data: Path) -> subprocess.Popen:
-    """``python -m dkrc_lib ARGS`` in a process group of its own, its stderr in a file (``.log``)."""
+FAULTED = "05_ddpg"
+"""The chapter the fault tests interrupt, kill and run again, on the worker pool and on a Ray cluster:
+it trains models side by side (the paper's DDPG on two training seeds, SB3's DDPG) and plays
+evaluation games (kept in the evaluation cache). It is the cheapest chapter that does both."""
+
+
+def start(args: list, data: Path, env: dict | None = None) -> subprocess.Popen:
+    """``python -m dkrc_lib ARGS`` in a process group of its own, its stderr in a file (``.log``);
+    ``env``: the environment (default: this process's), its data folder set to ``data``."""
     log = tempfile.TemporaryFile("w+")
     proc = subprocess.Popen([sys.executable, "-m", "dkrc_lib", *args], cwd=pipeline.REPO_ROOT,
-                            env={**os.environ, "DKRC_DATA_DIR": str(data)}, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=log, text=True)
+                            env={**(os.environ if env is None else env), "DKRC_DATA_DIR": str(data)},
+                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=log, text=True)
     proc.log = log
     return proc
 
@@ -68,3 +78,26 @@ def untimed(obj):
     if isinstance(obj, list):
         return [untimed(v) for v in obj]
     return obj
+
+
+def outcome(run: Path) -> dict:
+    """What a run of :data:`FAULTED` into ``run/data`` and ``run/book`` must agree on with another: the
+    models (bytes), model records, evaluations and ledger rows (without times), and its page's key
+    (the files it read, relative to the data folder, the models' bytes among them)."""
+    data = run / "data"
+    quick = data / "results" / "quick"
+    rows = json.loads((quick / "ledger" / f"{FAULTED}.json").read_text())["rows"]
+    stamp = json.loads((run / "book" / "_stamps" / f"{FAULTED}.json").read_text())["inputs"]
+    reads = {str(Path(p).relative_to(data.resolve())): h for p, h in stamp.pop("reads").items()}
+    return {
+        "models": {p.name: p.read_bytes() for p in files(data / "artifacts", "*.safetensors")},
+        "records": {p.name: untimed(json.loads(p.read_text())) for p in files(data / "artifacts", "*.json")},
+        "evaluations": {p.name: untimed(json.loads(p.read_text())["result"])  # its key hashes model records,
+                        for p in files(quick / "evaluations", "*.json")},  # whose training times differ
+        "ledger": [(r["claim_id"], r["method"], r["verdict"], r["parts"], r["intervals"]) for r in rows],
+        "key": (stamp, sorted(reads), {p: h for p, h in reads.items() if p.endswith(".safetensors")}),
+    }
+
+
+def run_args(book: Path, *more: str) -> list:
+    return ["run", FAULTED, "--profile", "quick", "--book-dir", str(book), *more]
