@@ -161,13 +161,22 @@ def head_nodes(address: str, env: dict) -> list[str]:
 @pytest.fixture(scope="session")
 def uninterrupted_run(tmp_path_factory):
     """``python -m dkrc_lib run`` of the fault tests' chapter (``runs.FAULTED``) on the worker pool from an
-    empty data folder, to its end, once a session: what the interrupted, killed and resumed runs of
+    empty data folder, once a session: what the interrupted, killed and resumed runs of
     ``tests/test_resume.py`` and ``tests/test_engine_ray.py`` must end with (both run in its process:
-    their ``xdist_group``). Its folder holds ``data``, ``book`` and ``tasks`` (the engine's task log)."""
+    their ``xdist_group``). It starts when the first of them does and runs beside it; call the
+    fixture's value for its folder (``data``, ``book`` and ``tasks``, the engine's task log), which
+    waits for its end."""
     import runs
 
     root = tmp_path_factory.mktemp("uninterrupted")
     proc = runs.start(runs.run_args(root / "book"), root / "data",
                       env={**os.environ, "DKRC_TASK_LOG": str(root / "tasks")})
-    assert proc.wait(timeout=900) == 0, runs.without_progress(runs.stderr(proc))[-3000:]
-    return root
+
+    def finished() -> Path:
+        assert proc.wait(timeout=900) == 0, runs.without_progress(runs.stderr(proc))[-3000:]
+        return root
+
+    yield finished
+    if proc.poll() is None:  # a test failed before it waited
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()

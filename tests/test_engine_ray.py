@@ -25,9 +25,6 @@ import pytest
 from conftest import head_nodes, own_processes, start_ray_head
 from runs import files, outcome, run_args
 
-pytestmark = pytest.mark.xdist_group("faulted-chapter")
-
-
 def _running_tasks(marker: str) -> list[int]:
     """The Ray workers of the head of ``marker`` (its token's path) that run one of the engine's tasks."""
     running = []
@@ -81,6 +78,7 @@ def _interrupt_while_tasks_run(run: Path, env: dict, address: str) -> None:
     assert _running_tasks(marker) == [], "the head still runs the interrupted command's tasks"
 
 
+@pytest.mark.xdist_group("faulted-chapter")
 def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_a_pool_run_does(ray_head, uninterrupted_run,
                                                                               tmp_path):
     """... also when the worker of one of its games is killed while it plays (Ray runs the task
@@ -88,8 +86,8 @@ def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_a_pool_run_does(ra
     tasks trained."""
     address, env = ray_head
     (node,) = head_nodes(address, env)
-    pool = uninterrupted_run
     _interrupt_while_tasks_run(tmp_path, env, address)  # the run below goes on from what it kept
+    pool = uninterrupted_run()
     n_models = len(files(pool / "data" / "artifacts", "*.safetensors"))
     stop, killed = threading.Event(), []
     killer = threading.Thread(target=_kill_a_game, args=(

@@ -1,8 +1,9 @@
 """Every chapter executed by papermill in the quick profile, then a strict book build.
 
 The chapters run into a temporary book folder, with generated data in a temporary folder too, so
-nothing from an earlier build is reused; two at a time, each once the chapters it builds on are
-done (``pipeline.BUILDS_ON``), as a chapter's quick kernel mostly keeps one core busy.
+nothing from an earlier build is reused; two at a time (the machine's two cores), each once the
+chapters it builds on are done (``pipeline.BUILDS_ON``): a chapter's quick kernel mostly keeps one
+core busy.
 """
 
 import json

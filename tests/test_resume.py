@@ -41,7 +41,7 @@ def test_a_run_interrupted_and_killed_in_its_trainings_and_killed_in_its_games_r
     # 4. to the end
     fourth = start(run, data)
     assert fourth.wait(timeout=600) == 0, without_progress(stderr(fourth))[-3000:]
-    baseline, resumed = outcome(uninterrupted_run), outcome(tmp_path)
+    baseline, resumed = outcome(uninterrupted_run()), outcome(tmp_path)
     assert resumed["ledger"] == baseline["ledger"] and resumed["ledger"]
     assert resumed["evaluations"] == baseline["evaluations"] and resumed["evaluations"]
     assert resumed["models"] == baseline["models"] and resumed["models"]
