@@ -21,6 +21,18 @@ PIP := $(PY) -m pip --disable-pip-version-check
 # sets PYTHONDONTWRITEBYTECODE: without it, every kernel, worker and command compiles torch, SciPy and
 # the rest again at each import (13 s a process).
 unexport PYTHONDONTWRITEBYTECODE
+# ... and writes it once after the install: the test suite starts a dozen processes at once (its
+# workers, two chapters' kernels, the fault tests' commands), each of which would compile the same
+# modules until the first had written them.
+define WARM_IMPORTS
+import importlib, pkgutil, dkrc_lib
+for m in pkgutil.walk_packages(dkrc_lib.__path__, "dkrc_lib."):
+    if not m.name.endswith("__main__"): importlib.import_module(m.name)
+for name in ("papermill", "ipykernel.kernelapp", "myst_nb", "jupyter_book", "sphinx.application", "ray",
+             "stable_baselines3", "selenium.webdriver", "jupyter_server.serverapp", "rliable", "pytest", "xdist"):
+    importlib.import_module(name)
+endef
+export WARM_IMPORTS
 
 # (Re)create the environment when the lock or the project file is newer than it: uv installs the
 # lock's pins in seconds where pip takes minutes (with pip's find-links, from PIP_FIND_LINKS or pip's
@@ -32,6 +44,8 @@ $(STAMP): environment.lock pyproject.toml
 			--python $(PY) -r environment.lock; then echo "installed environment.lock with uv $(UV_VERSION)"; \
 	else echo "installing environment.lock with pip"; $(PIP) install --quiet -r environment.lock; fi
 	$(PIP) install --quiet --no-deps --no-build-isolation -e .
+	@echo "writing the bytecode of what the chapters, the build and the tests import (once, not in every process at once)"
+	@$(PY) -W ignore -c "$$WARM_IMPORTS" || echo "could not import everything: the bytecode is written at first use"
 	@touch $(STAMP)
 
 ## Execute every chapter with papermill (profile $(PROFILE); ENGINE=ray [ADDRESS=host:port] for Ray) and build the book strictly.

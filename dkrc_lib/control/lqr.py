@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import control as ct
 import numpy as np
 
 __all__ = ["dlqr"]
@@ -29,5 +28,7 @@ def dlqr(A, B, Q, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     n, m = B.shape
     if A.shape != (n, n) or Q.shape != (n, n) or R.shape != (m, m):
         raise ValueError(f"shapes do not fit: A {A.shape}, B {B.shape}, Q {Q.shape}, R {R.shape}")
+    import control as ct  # here: python-control loads SciPy's signal and stats modules (seconds)
+
     K, S, E = ct.dlqr(A, B, Q, R)
     return np.asarray(K), np.asarray(S), np.asarray(E)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
 
 from ..config import check_int
 from ..envs import angle_normalize
@@ -107,6 +106,8 @@ def mean_ci(values, confidence: float = 0.95) -> tuple[float, float]:
     mean = float(values.mean())
     if values.size == 1:
         return mean, 0.0
+    from scipy import stats  # here: scipy.stats takes a second to import, and most callers never need it
+
     sem = float(values.std(ddof=1) / np.sqrt(values.size))
     return mean, float(stats.t.ppf(0.5 + confidence / 2, values.size - 1) * sem)
 

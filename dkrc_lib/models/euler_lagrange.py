@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 
-import control as ct
 import numpy as np
 import sympy as sp
 
@@ -98,6 +97,8 @@ def observation_jacobian(g: float = G, m: float = M, l: float = L) -> tuple[np.n
 
 def zoh(Ac, Bc, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Zero-order-hold discretisation with python-control (``c2d(..., 'zoh')``)."""
+    import control as ct  # here: python-control loads SciPy's signal and stats modules (seconds)
+
     _check_positive(dt=dt)
     Ac, Bc = np.atleast_2d(Ac), np.atleast_2d(Bc)
     n = Ac.shape[0]
