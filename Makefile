@@ -21,9 +21,9 @@ PIP := $(PY) -m pip --disable-pip-version-check
 # sets PYTHONDONTWRITEBYTECODE: without it, every kernel, worker and command compiles torch, SciPy and
 # the rest again at each import (13 s a process).
 unexport PYTHONDONTWRITEBYTECODE
-# ... and writes it once after the install: the test suite starts a dozen processes at once (its
-# workers, two chapters' kernels, the fault tests' commands), each of which would compile the same
-# modules until the first had written them.
+# ... and writes it once after the install, with numba's cache of the iLQR passes: the test suite
+# starts a dozen processes at once (its workers, two chapters' kernels, the fault tests' commands),
+# each of which would compile the same modules (and the passes: 25 s) until the first had written them.
 define WARM_IMPORTS
 import importlib, pkgutil, dkrc_lib
 for m in pkgutil.walk_packages(dkrc_lib.__path__, "dkrc_lib."):
@@ -31,6 +31,8 @@ for m in pkgutil.walk_packages(dkrc_lib.__path__, "dkrc_lib."):
 for name in ("papermill", "ipykernel.kernelapp", "myst_nb", "jupyter_book", "sphinx.application", "ray",
              "stable_baselines3", "selenium.webdriver", "jupyter_server.serverapp", "rliable", "pytest", "xdist"):
     importlib.import_module(name)
+from dkrc_lib.control import ilqr
+ilqr.compile_passes()
 endef
 export WARM_IMPORTS
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["Plan", "ilqr", "rollout"]
+__all__ = ["Plan", "ilqr", "rollout", "compile_passes"]
 
 
 @dataclass
@@ -267,3 +267,34 @@ def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, to
         if moved <= tol:
             return Plan(u, z, J, done, True)
     return Plan(u, z, J, done, False)
+
+
+class _TinyBilinear:
+    """z' = A z + B u + sum_j u_j N_j z, small and stable: what :func:`compile_passes` plans with."""
+
+    def __init__(self, m: int, n: int = 3):
+        rng = np.random.default_rng(0)
+        self.A = 0.9 * np.eye(n)
+        self.B = 0.1 * rng.standard_normal((n, m))
+        self.N = 0.05 * rng.standard_normal((m, n, n))
+
+    def step(self, z, u):
+        return self.A @ z + self.B @ u + np.einsum("j,jik,k->i", u, self.N, z)
+
+    def linearise(self, z, u):
+        As = self.A[None] + np.einsum("hj,jik->hik", u, self.N)
+        Bs = self.B[None] + np.einsum("jik,hk->hij", self.N, z)
+        return As, Bs, -np.einsum("hij,hj->hi", Bs - self.B[None], u)
+
+
+def compile_passes() -> None:
+    """Compile the passes of bilinear models (one input and several), or load them from numba's
+    cache, by planning once with a tiny model of each: the set-up calls it once (``make``), so that
+    the processes a build or the tests start together do not each compile them (seconds each)."""
+    n, H = 3, 4
+    for m in (1, 2):
+        P, R = np.eye(n), np.full(m, 0.1)
+        ilqr(_TinyBilinear(m, n), np.ones(n), np.zeros((H, m)),
+             lambda z, u: float(np.sum(z**2) + np.sum(R * u**2)),
+             lambda z: (np.repeat(np.eye(n)[None], len(z), 0), np.zeros((len(z), n))), P, R, np.ones(m), np.eye(n),
+             iterations=2)
