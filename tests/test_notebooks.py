@@ -6,11 +6,10 @@ chapters it builds on are done (``pipeline.BUILDS_ON``): a chapter's quick kerne
 core busy.
 """
 
-import contextlib
 import json
 import os
+
 import re
-import threading
 from pathlib import Path
 
 import jupytext
@@ -18,7 +17,6 @@ import pytest
 
 import browser
 import runs
-from conftest import own_processes
 from dkrc_lib import paper
 from dkrc_lib.book import animation, ledger, pipeline
 from report_page import missing_ledger_rows
@@ -38,36 +36,13 @@ def book(tmp_path_factory):
         yield pipeline.prepare_book_dir(root / "book")
 
 
-PRIORITY = -5
-"""The scheduling priority (autogroup nice) of the chapters' kernels and their workers, where this
-process may raise it (root): the chapters and the book built from them are the suite's longest
-path, so the other tests' processes yield them the cores and fill the time they leave. (Each kernel
-starts a session of its own, whose autogroup shares the cores with every other one as an equal.)"""
-
-
-def _first_in_line(data, stop: threading.Event) -> None:
-    """Until ``stop``: give each process that works on the data folder ``data`` :data:`PRIORITY`."""
-    marker, seen = f"DKRC_DATA_DIR={data}\0", set()
-    while not stop.wait(0.5):
-        for pid in set(own_processes(marker)) - seen:
-            seen.add(pid)
-            with contextlib.suppress(OSError):  # not allowed here, or gone
-                Path(f"/proc/{pid}/autogroup").write_text(str(PRIORITY))
-
-
 @pytest.fixture(scope="module")
 def executed(book):
     """Every chapter run, two side by side; the error that stopped the run, or None."""
-    stop = threading.Event()
-    boost = threading.Thread(target=_first_in_line, args=(book.parent / "data", stop), daemon=True)
-    boost.start()
     try:
         pipeline.run_chapters(None, "quick", book, echo=lambda *a, **k: None, jobs=2)
     except pipeline.ChapterFailed as err:
         return str(err)
-    finally:
-        stop.set()
-        boost.join()
     return None
 
 
