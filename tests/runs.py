@@ -3,7 +3,6 @@ fault tests (``tests/test_resume.py``, ``tests/test_engine_ray.py``, ``tests/tes
 HTML build), and what two runs of a chapter must agree on."""
 
 import json
-
 import os
 import signal
 import subprocess

@@ -8,7 +8,6 @@ core busy.
 
 import json
 import os
-
 import re
 from pathlib import Path
 
@@ -52,14 +51,9 @@ def test_chapter_executes(book, executed, chapter):
     assert (book / "chapters" / f"{chapter}.ipynb").exists(), executed or f"{chapter} did not run"
 
 
-def _windows(book) -> dict[str, tuple[float, float]]:
-    """Each chapter's run: when it started and ended (its executed notebook's time, less its wall time)."""
-    out = {}
-    for stem in pipeline.chapters():
-        end = os.path.getmtime(book / "chapters" / f"{stem}.ipynb")
-        seconds = json.loads((book / "_stamps" / f"{stem}.json").read_text())["run"]["seconds"]
-        out[stem] = (end - seconds, end)
-    return out
+def _stamps(book) -> dict[str, dict]:
+    """Each chapter's stamp: what it read (``inputs``) and how it ran (``run``)."""
+    return {stem: json.loads((book / "_stamps" / f"{stem}.json").read_text()) for stem in pipeline.chapters()}
 
 
 def test_chapters_run_side_by_side_read_nothing_the_other_made_meanwhile(book, executed):
@@ -67,22 +61,18 @@ def test_chapters_run_side_by_side_read_nothing_the_other_made_meanwhile(book, e
     same time, neither read a model or a game the other wrote meanwhile (a file of the data folder
     written after both had started)."""
     assert executed is None, executed
-    windows = _windows(book)
     data = (book.parent / "data").resolve()
-    made = {}  # per chapter, the data files it read that were written while it ran
-    for stem, (start, _) in windows.items():
-        reads = json.loads((book / "_stamps" / f"{stem}.json").read_text())["inputs"]["reads"]
-        made[stem] = {p for p in reads if Path(p).is_relative_to(data) and os.path.getmtime(p) > start + 2.0}
+    reads, windows = {}, {}  # per chapter: the files it read; when it started and ended
+    for stem, stamp in _stamps(book).items():
+        end = os.path.getmtime(book / "chapters" / f"{stem}.ipynb")  # its executed notebook's time
+        reads[stem], windows[stem] = set(stamp["inputs"]["reads"]), (end - stamp["run"]["seconds"], end)
+    made = {stem: {p for p in reads[stem] if Path(p).is_relative_to(data) and os.path.getmtime(p) > start + 2.0}
+            for stem, (start, _) in windows.items()}  # what it read that was written while it ran
     pairs = [(a, b) for a in windows for b in windows if a < b
              and windows[a][0] < windows[b][1] and windows[b][0] < windows[a][1]]
     assert pairs, "no two chapters ran at the same time"
-    shared = {(a, b): sorted(Path(p).name for p in (made[a] | made[b]) & (_reads(book, a) & _reads(book, b)))
-              for a, b in pairs}
+    shared = {(a, b): sorted(Path(p).name for p in (made[a] | made[b]) & reads[a] & reads[b]) for a, b in pairs}
     assert {pair: files for pair, files in shared.items() if files} == {}
-
-
-def _reads(book, stem) -> set[str]:
-    return set(json.loads((book / "_stamps" / f"{stem}.json").read_text())["inputs"]["reads"])
 
 
 def test_every_written_chapter_records_its_claims(book):

@@ -549,10 +549,7 @@ def _run_all(stems, plan, profile, book_dir, echo, force) -> dict[str, float]:
         before = _work_files(profile)
         echo(f"[{i}/{len(stems)}] {stem} (profile {profile}): {_what_it_will_use(stem, book_dir, before)} ...",
              flush=True)
-        start = time.perf_counter()
-        run_chapter(stem, plan[stem], book_dir)
-        durations[stem] = time.perf_counter() - start
-        write_json(_timing_path(profile, stem), {"chapter": stem, "seconds": round(durations[stem], 1)})
+        durations[stem] = _timed_run(stem, plan[stem], profile, book_dir)
         echo(f"[{i}/{len(stems)}] {stem} done in {durations[stem]:.1f} s: "
              f"{_what_it_did(stem, book_dir, before, _work_files(profile))}", flush=True)
     return durations
@@ -589,21 +586,16 @@ def _run_side_by_side(stems, plan, profile, book_dir, echo, force, jobs: int) ->
     for stem in sorted(set(stems) - set(todo), key=stems.index):
         echo(f"{stem}: inputs unchanged since its last run, not executed again", flush=True)
     durations, running, failure = {}, {}, None
-
-    def one(stem: str) -> float:
-        start = time.perf_counter()
-        run_chapter(stem, plan[stem], book_dir, progress=False)
-        return time.perf_counter() - start
-
+    needs = {stem: _builds_on(stem, stems) for stem in todo}
     with cf.ThreadPoolExecutor(jobs) as pool, _Heartbeat(progress_seconds(), lines=True):
         while (todo and failure is None) or running:
-            ready = [s for s in todo if not (_builds_on(s, stems) & (set(todo) | set(running.values())))]
+            ready = [s for s in todo if not (needs[s] & (set(todo) | set(running.values())))]
             while failure is None and ready and len(running) < jobs:
                 stem = ready.pop(0)
                 todo.remove(stem)
                 echo(f"[{len(durations) + len(running) + 1}] {stem} (profile {profile}) starts beside "
                      f"{', '.join(running.values()) or 'no other chapter'}", flush=True)
-                running[pool.submit(one, stem)] = stem
+                running[pool.submit(_timed_run, stem, plan[stem], profile, book_dir, False)] = stem
             assert running, f"chapters waiting on each other: {todo}"
             done, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
             for future in done:
@@ -613,11 +605,19 @@ def _run_side_by_side(stems, plan, profile, book_dir, echo, force, jobs: int) ->
                 except BaseException as err:  # noqa: BLE001 (raised below, once the others are done)
                     failure = failure or err
                     continue
-                write_json(_timing_path(profile, stem), {"chapter": stem, "seconds": round(durations[stem], 1)})
                 echo(f"{stem} done in {durations[stem]:.1f} s", flush=True)
     if failure is not None:
         raise failure
     return durations
+
+
+def _timed_run(stem: str, parameters: dict, profile: str, book_dir: Path, progress: bool = True) -> float:
+    """:func:`run_chapter`, its wall time (seconds) returned and written to the chapter's timing file."""
+    start = time.perf_counter()
+    run_chapter(stem, parameters, book_dir, progress=progress)
+    seconds = time.perf_counter() - start
+    write_json(_timing_path(profile, stem), {"chapter": stem, "seconds": round(seconds, 1)})
+    return seconds
 
 
 def _work_files(profile: str) -> dict[str, set[str]]:
