@@ -24,6 +24,7 @@ unexport PYTHONDONTWRITEBYTECODE
 # ... and writes it once after the install, with numba's cache of the iLQR passes: the test suite
 # starts a dozen processes at once (its workers, two chapters' kernels, the fault tests' commands),
 # each of which would compile the same modules (and the passes: 25 s) until the first had written them.
+# Two processes on the two cores: the imports (30 s) beside numba's compilation (28 s).
 define WARM_IMPORTS
 import importlib, pkgutil, dkrc_lib
 for m in pkgutil.walk_packages(dkrc_lib.__path__, "dkrc_lib."):
@@ -31,10 +32,13 @@ for m in pkgutil.walk_packages(dkrc_lib.__path__, "dkrc_lib."):
 for name in ("papermill", "ipykernel.kernelapp", "myst_nb", "jupyter_book", "sphinx.application", "ray",
              "stable_baselines3", "selenium.webdriver", "jupyter_server.serverapp", "rliable", "pytest", "xdist"):
     importlib.import_module(name)
+endef
+define WARM_NUMBA
+import dkrc_lib
 from dkrc_lib.control import ilqr
 ilqr.compile_passes()
 endef
-export WARM_IMPORTS
+export WARM_IMPORTS WARM_NUMBA
 
 # (Re)create the environment when the lock or the project file is newer than it: uv installs the
 # lock's pins in seconds where pip takes minutes (with pip's find-links, from PIP_FIND_LINKS or pip's
@@ -47,7 +51,8 @@ $(STAMP): environment.lock pyproject.toml
 	else echo "installing environment.lock with pip"; $(PIP) install --quiet -r environment.lock; fi
 	$(PIP) install --quiet --no-deps --no-build-isolation -e .
 	@echo "writing the bytecode of what the chapters, the build and the tests import (once, not in every process at once)"
-	@$(PY) -W ignore -c "$$WARM_IMPORTS" || echo "could not import everything: the bytecode is written at first use"
+	@($(PY) -W ignore -c "$$WARM_NUMBA" || echo "could not compile the iLQR passes: numba compiles them at first use") & \
+		($(PY) -W ignore -c "$$WARM_IMPORTS" || echo "could not import everything: the bytecode is written at first use"); wait
 	@touch $(STAMP)
 
 ## Execute every chapter with papermill (profile $(PROFILE); ENGINE=ray [ADDRESS=host:port] for Ray) and build the book strictly.

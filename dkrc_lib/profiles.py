@@ -59,6 +59,11 @@ class Profile(Config):
     """Engine of the book's sweeps: ``"serial"`` or ``"ray"`` (local Ray, or RAY_ADDRESS)."""
     sweep_episodes: int = 20
     """Evaluation games of each task of the book's sweeps."""
+    curve_points: int = 10
+    """Points of an RL agent's learning curve: every ``ddpg_steps / curve_points`` environment steps (and
+    the lander DDPG's), its policy plays ``curve_games`` games from the curve's own starts."""
+    curve_games: int = 5
+    """Games of each point of a learning curve."""
     animation_frames: int = 100
     """At most this many frames of each animation of games (an animation draws fewer when its own limit
     is lower)."""
@@ -141,6 +146,8 @@ class Profile(Config):
                      "episode_steps"):
             check_int(name, getattr(self, name))
         check_int("sweep_episodes", self.sweep_episodes)
+        check_int("curve_points", self.curve_points)
+        check_int("curve_games", self.curve_games)
         check_int("field_reps", self.field_reps, minimum=100)
         check_int("animation_frames", self.animation_frames, minimum=2)
         check_int("verdict_seeds", self.verdict_seeds)
@@ -212,6 +219,8 @@ PROFILES: dict[str, Profile] = {
         angle_step_deg=10,
         sweep_engine="serial",
         sweep_episodes=2,
+        curve_points=3,
+        curve_games=2,
         field_reps=200,
         animation_frames=25,
         lander_games=30,
@@ -225,7 +234,7 @@ PROFILES: dict[str, Profile] = {
         lander_rl_seeds=1,
         lander_ablation_games=2,
         lander_ablation_seeds=1,
-        choice_games=2,
+        choice_games=1,
         lander_candidates=2,
         lander_choice_games=1,
         lander_choice_steps=60,

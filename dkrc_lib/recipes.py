@@ -65,17 +65,23 @@ def bilinear_config(variant: str, profile: str | Profile, lift_dim: int | None =
                           steps=get_profile(profile).bilinear_steps, candidate=check_int("candidate", candidate, 0))
 
 
+def _curve(prof: Profile, steps: int) -> dict:
+    """A learning curve's settings at a profile's scale: ``curve_points`` evaluations of ``curve_games`` games."""
+    return {"eval_every": max(steps // prof.curve_points, 1), "eval_games": prof.curve_games}
+
+
 def ddpg_config(profile: str | Profile, steps: int | None = None) -> DDPGConfig:
     """The paper's DDPG settings at a profile's scale (``learning_starts`` at most half the steps)."""
-    steps = get_profile(profile).ddpg_steps if steps is None else check_int("steps", steps)
-    return DDPGConfig(total_steps=steps, learning_starts=min(1_000, steps // 2), eval_every=max(steps // 10, 1))
+    prof = get_profile(profile)
+    steps = prof.ddpg_steps if steps is None else check_int("steps", steps)
+    return DDPGConfig(total_steps=steps, learning_starts=min(1_000, steps // 2), **_curve(prof, steps))
 
 
 def sb3_config(profile: str | Profile, steps: int | None = None) -> SB3Config:
     """rl-zoo's SB3 DDPG settings at a profile's scale (``learning_starts`` at most half the steps)."""
-    steps = get_profile(profile).sb3_steps if steps is None else check_int("steps", steps)
-    return SB3Config(total_steps=steps, learning_starts=min(10_000, max(steps // 2, 1)),
-                     eval_every=max(steps // 10, 1))
+    prof = get_profile(profile)
+    steps = prof.sb3_steps if steps is None else check_int("steps", steps)
+    return SB3Config(total_steps=steps, learning_starts=min(10_000, max(steps // 2, 1)), **_curve(prof, steps))
 
 
 def lander_dkrc_config(profile: str | Profile, seed: int = 0) -> DKRCConfig:
@@ -98,11 +104,13 @@ def lander_bilinear_config(variant: str, profile: str | Profile, seed: int = 0, 
 
 def lander_ddpg_config(profile: str | Profile) -> LanderDDPGConfig:
     """lander-ddpg's configuration: the paper's DDPG table at a profile's scale."""
-    steps = get_profile(profile).lander_ddpg_steps
-    return LanderDDPGConfig(total_steps=steps, learning_starts=min(1_000, steps // 2), eval_every=max(steps // 10, 1))
+    prof = get_profile(profile)
+    steps = prof.lander_ddpg_steps
+    return LanderDDPGConfig(total_steps=steps, learning_starts=min(1_000, steps // 2), **_curve(prof, steps))
 
 
 def lander_ppo_config(profile: str | Profile) -> SB3LanderConfig:
     """lander-sb3's configuration: rl-zoo's PPO for the continuous lander at a profile's scale."""
-    steps = get_profile(profile).lander_sb3_steps
-    return SB3LanderConfig(total_steps=steps, eval_every=min(65_536, steps))
+    prof = get_profile(profile)
+    steps = prof.lander_sb3_steps
+    return SB3LanderConfig(total_steps=steps, eval_every=min(65_536, steps), eval_games=prof.curve_games)

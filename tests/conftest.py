@@ -19,6 +19,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    # started in the background of a non-interactive shell (``make test &`` in a script): the fault
+    # tests' Ctrl-C would reach commands that inherit SIGINT ignored; a handler here is the default
+    # in every program this process starts
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
 
 @pytest.fixture(scope="session", autouse=True)
 def _own_data_folder(tmp_path_factory):
@@ -160,23 +166,44 @@ def head_nodes(address: str, env: dict) -> list[str]:
 
 @pytest.fixture(scope="session")
 def uninterrupted_run(tmp_path_factory):
-    """``python -m dkrc_lib run`` of the fault tests' chapter (``runs.FAULTED``) on the worker pool from an
-    empty data folder, once a session: what the interrupted, killed and resumed runs of
-    ``tests/test_resume.py`` and ``tests/test_engine_ray.py`` must end with (both run in its process:
-    their ``xdist_group``). It starts when the first of them does and runs beside it; call the
-    fixture's value for its folder (``data``, ``book`` and ``tasks``, the engine's task log), which
-    waits for its end."""
+    """An uninterrupted quick run of the fault tests' chapter (``runs.FAULTED``) from an empty data
+    folder: what the interrupted, killed and resumed runs of ``tests/test_resume.py`` and
+    ``tests/test_engine_ray.py`` must end with (both run in its process: their ``xdist_group``). Call
+    the fixture's value for its folder (``data`` and ``book``), which waits for its end.
+
+    It is the run of every chapter that ``tests/test_notebooks.py`` makes in another process of the
+    session (``runs.chapters_root``; the chapter builds on none), when that run has started by the
+    time this fixture is set up (within 30 s) and runs the chapter; otherwise, a ``python -m
+    dkrc_lib run`` of the chapter alone on the worker pool, started then (or when that run ends
+    without it) and running beside the tests."""
     import runs
 
-    root = tmp_path_factory.mktemp("uninterrupted")
-    proc = runs.start(runs.run_args(root / "book"), root / "data",
-                      env={**os.environ, "DKRC_TASK_LOG": str(root / "tasks")})
+    chapters = runs.chapters_root(tmp_path_factory)
+    own = {}
+
+    def start_own() -> None:
+        root = tmp_path_factory.mktemp("uninterrupted")
+        own["root"], own["proc"] = root, runs.start(runs.run_args(root / "book"), root / "data")
+
+    deadline = time.monotonic() + 30
+    while not (chapters / "started").exists() and time.monotonic() < deadline:
+        time.sleep(0.5)
+    if not (chapters / "started").exists():
+        start_own()
 
     def finished() -> Path:
-        assert proc.wait(timeout=900) == 0, runs.without_progress(runs.stderr(proc))[-3000:]
-        return root
+        if not own:
+            stamp, deadline = chapters / "book" / "_stamps" / f"{runs.FAULTED}.json", time.monotonic() + 900
+            while not stamp.exists() and not (chapters / "ended").exists():
+                assert time.monotonic() < deadline, f"the chapters' run did not run {runs.FAULTED} in 900 s"
+                time.sleep(0.5)
+            if stamp.exists():
+                return chapters
+            start_own()  # the chapters' run stopped before it
+        assert own["proc"].wait(timeout=900) == 0, runs.without_progress(runs.stderr(own["proc"]))[-3000:]
+        return own["root"]
 
     yield finished
-    if proc.poll() is None:  # a test failed before it waited
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
+    if own and own["proc"].poll() is None:  # a test failed before it waited
+        os.killpg(own["proc"].pid, signal.SIGKILL)
+        own["proc"].wait()

@@ -79,23 +79,50 @@ def untimed(obj):
     return obj
 
 
+def chapters_root(tmp_path_factory) -> Path:
+    """The folder (``data``, ``book``) of ``tests/test_notebooks.py``'s run of every quick chapter,
+    the same for every process of this session: the fault tests' uninterrupted run of
+    :data:`FAULTED` is that run's (``conftest.uninterrupted_run``). ``started`` and ``ended`` mark
+    its course."""
+    base = tmp_path_factory.getbasetemp()
+    return (base.parent if "PYTEST_XDIST_WORKER" in os.environ else base) / "chapters-run"
+
+
 def outcome(run: Path) -> dict:
     """What a run of :data:`FAULTED` into ``run/data`` and ``run/book`` must agree on with another: the
-    models (bytes), model records, evaluations and ledger rows (without times), and its page's key
-    (the files it read, relative to the data folder, the models' bytes among them)."""
+    models (bytes) and model records it read, the evaluations of the data folder and its ledger rows
+    (without times), and its page's key (the files it read, relative to the data folder, the models'
+    bytes among them); ``unread``: the data folder's artifacts it did not read (another chapter's)."""
     data = run / "data"
     quick = data / "results" / "quick"
     rows = json.loads((quick / "ledger" / f"{FAULTED}.json").read_text())["rows"]
     stamp = json.loads((run / "book" / "_stamps" / f"{FAULTED}.json").read_text())["inputs"]
     reads = {str(Path(p).relative_to(data.resolve())): h for p, h in stamp.pop("reads").items()}
+    read = {Path(p).name for p in reads}
+    artifacts = files(data / "artifacts", "*.safetensors") + files(data / "artifacts", "*.json")
     return {
-        "models": {p.name: p.read_bytes() for p in files(data / "artifacts", "*.safetensors")},
-        "records": {p.name: untimed(json.loads(p.read_text())) for p in files(data / "artifacts", "*.json")},
+        "models": {p.name: p.read_bytes() for p in artifacts if p.suffix == ".safetensors" and p.name in read},
+        "records": {p.name: untimed(json.loads(p.read_text())) for p in artifacts
+                    if p.suffix == ".json" and p.name in read},
         "evaluations": {p.name: untimed(json.loads(p.read_text())["result"])  # its key hashes model records,
                         for p in files(quick / "evaluations", "*.json")},  # whose training times differ
         "ledger": [(r["claim_id"], r["method"], r["verdict"], r["parts"], r["intervals"]) for r in rows],
         "key": (stamp, sorted(reads), {p: h for p, h in reads.items() if p.endswith(".safetensors")}),
+        "unread": sorted(p.name for p in artifacts if p.name not in read),
     }
+
+
+def differences(run: dict, uninterrupted: dict) -> list[str]:
+    """The parts of ``run``'s :func:`outcome` (a run of :data:`FAULTED` alone) that differ from the
+    uninterrupted run's (of every chapter: its data folder holds other chapters' files too): models,
+    records and ledger equal (and none empty); every evaluation ``run`` wrote equal to the one of
+    the same name there; no artifact ``run`` did not read. (Not the key: a run that found games
+    played by the one before it read them, and its key names them.)"""
+    differ = [part for part in ("models", "records", "ledger") if not run[part] or run[part] != uninterrupted[part]]
+    played = run["evaluations"]
+    if not played or {name: uninterrupted["evaluations"].get(name) for name in played} != played:
+        differ.append("evaluations")
+    return differ + (["unread"] if run["unread"] else [])
 
 
 def run_args(book: Path, *more: str) -> list:

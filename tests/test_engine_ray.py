@@ -8,7 +8,7 @@ and SB3's DDPG side by side and plays its evaluation games, all through
 ``--address``, whose tasks share no folder with the driver (each works in one of its own and sends
 its files back): first interrupted by Ctrl-C while its tasks train, then again into the same data
 folder, to the end, the worker of one of its games killed on the way. The run it must equal is
-``conftest.uninterrupted_run`` (the resume test's too).
+``conftest.uninterrupted_run`` (the resume test's too: the pool's run of every quick chapter).
 """
 
 import json
@@ -23,7 +23,8 @@ from pathlib import Path
 import pytest
 
 from conftest import head_nodes, own_processes, start_ray_head
-from runs import files, outcome, run_args
+from dkrc_lib import comparison, trained
+from runs import differences, files, outcome, run_args
 
 def _running_tasks(marker: str) -> list[int]:
     """The Ray workers of the head of ``marker`` (its token's path) that run one of the engine's tasks."""
@@ -87,12 +88,11 @@ def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_a_pool_run_does(ra
     address, env = ray_head
     (node,) = head_nodes(address, env)
     _interrupt_while_tasks_run(tmp_path, env, address)  # the run below goes on from what it kept
-    pool = uninterrupted_run()
-    n_models = len(files(pool / "data" / "artifacts", "*.safetensors"))
+    pool = outcome(uninterrupted_run())
     stop, killed = threading.Event(), []
     killer = threading.Thread(target=_kill_a_game, args=(
-        env["RAY_AUTH_TOKEN_PATH"], lambda: len(files(tmp_path / "data" / "artifacts", "*.safetensors")) >= n_models,
-        stop, killed))
+        env["RAY_AUTH_TOKEN_PATH"],
+        lambda: len(files(tmp_path / "data" / "artifacts", "*.safetensors")) >= len(pool["models"]), stop, killed))
     killer.start()
     try:
         args, run_env = _ray_run(tmp_path, env, address, "tasks")
@@ -103,18 +103,18 @@ def test_a_chapter_on_a_ray_cluster_trains_and_plays_there_as_a_pool_run_does(ra
         killer.join()
     assert killed, "no game's worker was killed: the run's games ended before one was seen"
 
-    # the Ray run's tasks ran on the head's node, the pool run's in its own processes
-    tasks = {run: [json.loads(line) for line in (run / "tasks").read_text().splitlines()] for run in (pool, tmp_path)}
-    assert {t["node"] for t in tasks[tmp_path]} == {node} and {t["node"] for t in tasks[pool]} == {"local"}
-    assert {t["fn"] for t in tasks[tmp_path]} == {t["fn"] for t in tasks[pool]}  # its trainings and games
-    assert any(t["fn"].endswith("_evaluate_job") for t in tasks[tmp_path])
+    # the Ray run's tasks, its trainings and its games, ran on the head's node (a pool's run in its
+    # own processes: tests/test_workers.py)
+    tasks = [json.loads(line) for line in (tmp_path / "tasks").read_text().splitlines()]
+    assert {t["node"] for t in tasks} == {node}
+    assert {t["fn"] for t in tasks} == {f"{fn.__module__}.{fn.__qualname__}"
+                                        for fn in (trained._train_one, comparison._evaluate_job)}
 
     # the driver holds the models the tasks trained (the same bytes as the pool run's), their
     # records, the games they played; the same verdicts on the same intervals; the same key
-    on_ray, on_pool = outcome(tmp_path), outcome(pool)
-    assert len(on_pool["models"]) >= 3 and len(on_pool["evaluations"]) >= 2
-    for part in ("models", "records", "evaluations", "ledger", "key"):
-        assert on_ray[part] == on_pool[part] and on_pool[part], part
+    assert len(pool["models"]) >= 3 and len(pool["evaluations"]) >= 2
+    on_ray = outcome(tmp_path)
+    assert differences(on_ray, pool) == [] and on_ray["key"] == pool["key"]
 
 
 def test_stopping_a_head_ends_its_own_processes_and_leaves_another_ray_running(ray_head):

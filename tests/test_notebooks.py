@@ -29,7 +29,8 @@ pytestmark = [pytest.mark.notebooks, pytest.mark.xdist_group("chapters")]  # one
 
 @pytest.fixture(scope="module")
 def book(tmp_path_factory):
-    root = tmp_path_factory.mktemp("book")
+    root = runs.chapters_root(tmp_path_factory)  # the fault tests' uninterrupted run of their chapter
+    root.mkdir()
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("DKRC_DATA_DIR", str(root / "data"))
         yield pipeline.prepare_book_dir(root / "book")
@@ -37,11 +38,15 @@ def book(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def executed(book):
-    """Every chapter run, two side by side; the error that stopped the run, or None."""
+    """Every chapter run, two side by side; the error that stopped the run, or None. Its course is
+    marked for the fault tests, which wait for one of its chapters (``runs.chapters_root``)."""
+    (book.parent / "started").touch()
     try:
         pipeline.run_chapters(None, "quick", book, echo=lambda *a, **k: None, jobs=2)
     except pipeline.ChapterFailed as err:
         return str(err)
+    finally:
+        (book.parent / "ended").touch()
     return None
 
 

@@ -77,8 +77,9 @@ def test_configs_follow_the_profile():
     assert kept == faithful.replace(keep_state=True, pred_steps=10, pred_weight=1.0)
     assert recipes.dkrc_config("faithful", "paper") == dkrc.DKRCConfig()  # the paper's scale is the default
     d = recipes.ddpg_config("quick")
-    assert d.total_steps == 600 and d.learning_starts == 300 and d.eval_every == 60
-    assert recipes.ddpg_config("paper").learning_starts == 1_000
+    assert d.total_steps == 600 and d.learning_starts == 300 and (d.eval_every, d.eval_games) == (200, 2)
+    paper_ddpg = recipes.ddpg_config("paper")
+    assert paper_ddpg.learning_starts == 1_000 and (paper_ddpg.eval_every, paper_ddpg.eval_games) == (5_000, 5)
     s = recipes.sb3_config("paper")
     assert s.total_steps == 20_000 and s.learning_starts == 10_000
 

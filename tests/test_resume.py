@@ -6,7 +6,7 @@ import signal
 
 import pytest
 
-from runs import FAULTED, files, kill_when, none_left, outcome, run_args, start, stderr, without_progress
+from runs import FAULTED, differences, files, kill_when, none_left, outcome, run_args, start, stderr, without_progress
 
 pytestmark = [pytest.mark.notebooks, pytest.mark.xdist_group("faulted-chapter")]
 
@@ -41,7 +41,4 @@ def test_a_run_interrupted_and_killed_in_its_trainings_and_killed_in_its_games_r
     # 4. to the end
     fourth = start(run, data)
     assert fourth.wait(timeout=600) == 0, without_progress(stderr(fourth))[-3000:]
-    baseline, resumed = outcome(uninterrupted_run()), outcome(tmp_path)
-    assert resumed["ledger"] == baseline["ledger"] and resumed["ledger"]
-    assert resumed["evaluations"] == baseline["evaluations"] and resumed["evaluations"]
-    assert resumed["models"] == baseline["models"] and resumed["models"]
+    assert differences(outcome(tmp_path), outcome(uninterrupted_run())) == []

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import sympy as sp
 
 from ..envs import DT, G, L, M
 
@@ -38,7 +37,7 @@ def _check_positive(**values):
             raise ValueError(f"{name} must be a positive finite number, got {value!r}")
 
 
-def derive_equation_of_motion() -> dict[str, sp.Expr]:
+def derive_equation_of_motion() -> dict:
     """Derive the pendulum's equation of motion from its Lagrangian with sympy.
 
     The pendulum is a uniform rod of mass m and length l on a frictionless pivot,
@@ -53,6 +52,8 @@ def derive_equation_of_motion() -> dict[str, sp.Expr]:
         expression equal to zero) and ``thetaddot`` (solved for the acceleration).
         The symbols are available as ``symbols``: (t, g, m, l, u, theta(t)).
     """
+    import sympy as sp  # here: the only sympy of the library, and a second of every kernel's start
+
     t, g, m, l, u = sp.symbols("t g m l u", real=True)
     theta = sp.Function("theta", real=True)(t)
     inertia = sp.Rational(1, 3) * m * l**2  # rod about its end
