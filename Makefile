@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed-from-lock
 PROFILE ?= paper
 ENGINE ?=
 ADDRESS ?=
-TEST_WORKERS ?= 3
+TEST_WORKERS ?= 2
 
 .PHONY: book test lab browser chapters lock clean
 
@@ -61,8 +61,8 @@ book: $(STAMP)
 	$(PY) -m dkrc_lib build
 
 ## The test suite: library tests, every chapter in the quick profile, a strict book build opened in Chromium
-## (TEST_WORKERS processes on the two cores: the chapters' tests, one book, in one from the start; the others share out
-## the rest and the time the fault tests wait).
+## (TEST_WORKERS processes on the two cores: the chapters' tests, one book, in one from the start; the other tests
+## in the other: a third process adds more contention than it fills waits).
 test: $(STAMP) browser
 	$(PY) -m pytest -n $(TEST_WORKERS) --dist loadgroup
 
