@@ -60,8 +60,8 @@ class Profile(Config):
     sweep_episodes: int = 20
     """Evaluation games of each task of the book's sweeps."""
     curve_points: int = 10
-    """Points of an RL agent's learning curve: every ``ddpg_steps / curve_points`` environment steps (and
-    the lander DDPG's), its policy plays ``curve_games`` games from the curve's own starts."""
+    """Points of an RL agent's learning curve (the DDPGs', SB3's DDPG's): every ``curve_points``-th of its
+    training steps, its policy plays ``curve_games`` games from the curve's own starts."""
     curve_games: int = 5
     """Games of each point of a learning curve."""
     animation_frames: int = 100

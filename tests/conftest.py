@@ -165,7 +165,7 @@ def head_nodes(address: str, env: dict) -> list[str]:
 
 
 @pytest.fixture(scope="session")
-def uninterrupted_run(tmp_path_factory):
+def uninterrupted_run(request, tmp_path_factory):
     """An uninterrupted quick run of the fault tests' chapter (``runs.FAULTED``) from an empty data
     folder: what the interrupted, killed and resumed runs of ``tests/test_resume.py`` and
     ``tests/test_engine_ray.py`` must end with (both run in its process: their ``xdist_group``). Call
@@ -173,7 +173,8 @@ def uninterrupted_run(tmp_path_factory):
 
     It is the run of every chapter that ``tests/test_notebooks.py`` makes in another process of the
     session (``runs.chapters_root``; the chapter builds on none), when that run has started by the
-    time this fixture is set up (within 30 s) and runs the chapter; otherwise, a ``python -m
+    time this fixture is set up (within 30 s, when the session has that test) and runs the chapter;
+    otherwise, a ``python -m
     dkrc_lib run`` of the chapter alone on the worker pool, started then (or when that run ends
     without it) and running beside the tests."""
     import runs
@@ -185,7 +186,9 @@ def uninterrupted_run(tmp_path_factory):
         root = tmp_path_factory.mktemp("uninterrupted")
         own["root"], own["proc"] = root, runs.start(runs.run_args(root / "book"), root / "data")
 
-    deadline = time.monotonic() + 30
+    chapters_selected = any(item.nodeid.startswith("tests/test_notebooks.py::test_chapter_executes[")
+                            for item in request.session.items)
+    deadline = time.monotonic() + (30 if chapters_selected else 0)  # no wait for a run never started
     while not (chapters / "started").exists() and time.monotonic() < deadline:
         time.sleep(0.5)
     if not (chapters / "started").exists():
