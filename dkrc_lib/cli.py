@@ -198,6 +198,9 @@ def build_parser(with_controllers: bool = False) -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(with_controllers=bool({"-h", "--help"} & set(argv))).parse_args(argv)
+    from .book import kernel
+
+    kernel.skip_unused_imports()  # before papermill, jupytext or the build load nbformat and jsonschema
     from . import artifacts
     from .artifacts import ArtifactError
     from .book import pipeline

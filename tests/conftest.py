@@ -2,6 +2,9 @@
 
 import dkrc_lib  # noqa: F401  (first: it pins the numeric libraries' paths before they load)
 from dkrc_lib import numerics
+from dkrc_lib.book import kernel
+
+kernel.skip_unused_imports()  # the tests' processes run chapters and builds, as the command line does
 
 import contextlib
 import os

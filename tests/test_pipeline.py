@@ -205,18 +205,22 @@ def test_a_failed_chapter_is_never_published(notebooks, tmp_path):
 
 
 RENDERING = TINY.replace('print("ran with", profile, seed)', "import pygame; pygame.init(); "
-                         "print('video', pygame.display.get_driver())")
+                         "print('video', pygame.display.get_driver())\n"
+                         "import sys, nbformat; from dkrc_lib.book import kernel; "
+                         "print('skipped', [n for n in kernel.UNUSED if sys.modules.get(n, 0) is None])")
 
 
-def test_a_chapters_kernel_prints_no_transport_warning_and_renders_off_screen(notebooks, tmp_path, capfd,
-                                                                            monkeypatch):
+def test_a_chapters_kernel_prints_no_transport_warning_renders_off_screen_and_skips_unused_imports(
+        notebooks, tmp_path, capfd, monkeypatch):
     """The kernel's stderr is the build log's: no "Kernel is running over TCP without encryption"
-    (the kernel talks over IPC sockets), no SDL probe for a display or a sound card."""
+    (the kernel talks over IPC sockets), no SDL probe for a display or a sound card. It is the
+    book's kernel: nbformat's jsonschema builds no IRI parser there."""
     for name in pipeline.KERNEL_ENV:
         monkeypatch.delenv(name, raising=False)
     (notebooks / "01_tiny.md").write_text(RENDERING)
     out = pipeline.run_chapter("01_tiny", {"profile": "quick", "seed": 0}, tmp_path / "book")
     assert "video offscreen" in out.read_text()
+    assert "skipped ['rfc3987_syntax']" in out.read_text()
     err = capfd.readouterr().err
     for noise in ("WARNING", "without encryption", "XDG_RUNTIME_DIR", "ALSA"):
         assert noise not in err, err[-2000:]

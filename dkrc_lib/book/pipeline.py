@@ -34,6 +34,7 @@ from pathlib import Path
 from ..artifacts import ArtifactError, atomic_write_bytes, read_json, write_json
 from ..config import check_choice, check_int
 from ..reads import READS_ENV, modules_of, reads_of
+from . import kernel
 from .inputs import fingerprint
 from .parameters import Parameter, check_parameters, read_parameters
 from ..paths import REPO_ROOT, artifacts_dir, results_dir
@@ -113,7 +114,8 @@ def _kernel_manager(socket_dir: str, env: dict[str, str]):
     """The kernel manager class of a chapter's run: its kernel talks to papermill over Unix sockets
     in ``socket_dir`` (ZeroMQ's IPC transport), not over TCP on localhost, for which ipykernel warns
     that the connection is unencrypted (the warning's own remedy), and starts with this process's
-    environment plus ``env`` (the chapter's own variables: two chapters may run side by side)."""
+    environment plus ``env`` (the chapter's own variables: two chapters may run side by side), as
+    :mod:`.kernel` (ipykernel's launcher without the imports a chapter never uses)."""
     from jupyter_client.manager import AsyncKernelManager
     from traitlets import default
 
@@ -128,7 +130,8 @@ def _kernel_manager(socket_dir: str, env: dict[str, str]):
 
         async def _async_pre_start_kernel(self, **kw):
             kw["env"] = {**KERNEL_ENV, **kw.get("env", os.environ), **env}
-            return await super()._async_pre_start_kernel(**kw)
+            cmd, kw = await super()._async_pre_start_kernel(**kw)
+            return [kernel.MODULE if part == "ipykernel_launcher" else part for part in cmd], kw
 
     return IPCKernelManager
 

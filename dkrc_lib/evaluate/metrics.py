@@ -106,10 +106,10 @@ def mean_ci(values, confidence: float = 0.95) -> tuple[float, float]:
     mean = float(values.mean())
     if values.size == 1:
         return mean, 0.0
-    from scipy import stats  # here: scipy.stats takes a second to import, and most callers never need it
+    from scipy import special  # Student's t quantile (scipy.stats.t.ppf's own; stats takes a second to import)
 
     sem = float(values.std(ddof=1) / np.sqrt(values.size))
-    return mean, float(stats.t.ppf(0.5 + confidence / 2, values.size - 1) * sem)
+    return mean, float(special.stdtrit(values.size - 1, 0.5 + confidence / 2) * sem)
 
 
 def open_loop_errors(lift, step, read, data, horizons, coords: int | None = None) -> dict[int, float]:
