@@ -47,9 +47,6 @@ class Profile(Config):
     """Held-out episodes of the prediction-error study."""
     angle_step_deg: int
     """Step of the grids of starting angles from rest (degrees)."""
-    reference_seeds: int = 3
-    """Training seeds of seed group ``"reference"``: SB3's DDPG (the working method of the claim about
-    DDPG alone; three in the paper profile, a seed costs minutes)."""
     first_seed: int = 0
     """The first training seed of every learned controller (the builds of two profiles that differ
     only in it, with disjoint seeds, check that the verdicts do not depend on the seeds drawn)."""
@@ -98,7 +95,7 @@ class Profile(Config):
     rest on them)."""
     lander_rl_seeds: int = 3
     """Training seeds of lander-ddpg and lander-sb3, the lander's reference agents, on which no verdict
-    rests: three, as the pendulum's reference agent (``reference_seeds``); each seed costs minutes of
+    rests: three; each seed costs minutes of
     DDPG and of PPO (chapter 8 prints this build's times per seed)."""
     lander_ablation_games: int = 10
     """Development games of each row and training seed of the lander's ablation."""
@@ -136,7 +133,7 @@ class Profile(Config):
         """The training seeds of a seed group (:data:`SEED_GROUPS`; each controller of the registry
         names its own): ``first_seed`` onwards, as many as this profile gives the group."""
         check_choice("seed group", group, SEED_GROUPS)
-        n = {"verdict": self.verdict_seeds, "reference": self.reference_seeds, "default": self.n_train_seeds,
+        n = {"verdict": self.verdict_seeds, "default": self.n_train_seeds,
              "lander": self.lander_train_seeds, "lander-rl": self.lander_rl_seeds}[group]
         return list(range(self.first_seed, self.first_seed + n))
 
@@ -152,7 +149,6 @@ class Profile(Config):
         check_int("animation_frames", self.animation_frames, minimum=2)
         check_int("verdict_seeds", self.verdict_seeds)
         check_int("first_seed", self.first_seed, minimum=0)
-        check_int("reference_seeds", self.reference_seeds)
         if self.sweep_engine not in ("serial", "ray"):
             raise ValueError(f"sweep_engine must be 'serial' or 'ray', got {self.sweep_engine!r}")
         for name in ("lander_games", "lander_faithful_games", "lander_bilinear_steps", "lander_dkrc_epochs",
@@ -187,17 +183,14 @@ chose it, and none are evaluation games."""
 
 SEED_GROUPS = {
     "verdict": "controllers whose verdicts compare them with a threshold or with each other "
-               "(dkrc-mpc, the paper's DDPG, the faithful DKRC): ``verdict_seeds``",
-    "reference": "the well-kept reference agent (SB3's DDPG), the working method of the one claim "
-                 "about DDPG alone: ``reference_seeds``",
+               "(the faithful DKRC and dkrc-mpc, the paper's DDPG and SB3's): ``verdict_seeds``",
     "default": "the other learned pendulum controllers: ``n_train_seeds``",
     "lander": "the lander's DKRC controllers: ``lander_train_seeds``",
     "lander-rl": "the lander's RL agents (minutes per seed): ``lander_rl_seeds``",
 }
 """The groups of training seeds a profile sets. A seed of dkrc-mpc costs about a minute on 2 cores,
-one of DDPG with the paper's settings about four; the paper profile pays for DDPG's ten with fewer
-games per ablation row (``n_ablation_episodes``), and spends the three minutes a seed of SB3's DDPG
-costs on the verdict seeds instead."""
+one of DDPG with the paper's settings about four, one of SB3's DDPG about three; the paper profile
+pays for the two DDPGs' ten with fewer games per ablation row (``n_ablation_episodes``)."""
 
 PROFILES: dict[str, Profile] = {
     "quick": Profile(
@@ -206,7 +199,6 @@ PROFILES: dict[str, Profile] = {
         n_eval_episodes=4,
         n_train_seeds=1,
         verdict_seeds=2,
-        reference_seeds=1,
         dkrc_transitions=400,
         dkrc_epochs=3,
         bilinear_steps=60,
@@ -278,11 +270,9 @@ PROFILES["paper-wide"] = PROFILES["paper"].replace(
                 " rests on (a cluster's build)",
     verdict_seeds=WIDE_SEEDS,
     n_train_seeds=WIDE_SEEDS,
-    reference_seeds=WIDE_SEEDS,
     lander_train_seeds=WIDE_SEEDS,
 )
-"""The paper profile at 30 seeds in the groups ``verdict``, ``default``, ``reference`` (SB3's
-DDPG is the working method of the claims about DDPG alone) and ``lander``; the lander's RL
+"""The paper profile at 30 seeds in the groups ``verdict``, ``default`` and ``lander``; the lander's RL
 agents, on which no verdict rests, keep theirs. The intervals of the verdicts narrow by about
 sqrt(3) to sqrt(6); the report says, per inconclusive verdict, whether that is enough
 (:func:`dkrc_lib.book.ledger.undecided_frame`)."""

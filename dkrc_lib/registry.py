@@ -118,7 +118,7 @@ CONTROLLERS: dict[str, Spec] = {
     "ddpg": Spec("DDPG with the paper's hyperparameters (the paper's DDPG table)", "pendulum", _ACTOR, "ddpg",
                  ("steps", "reading"), "verdict"),
     "sb3-ddpg": Spec("stable-baselines3 DDPG with the rl-zoo hyperparameters", "pendulum", _ACTOR, "sb3-ddpg",
-                     ("steps", "reading"), "reference"),
+                     ("steps", "reading"), "verdict"),
     "lander-dkrc-faithful-mpc": Spec(
         "Lunar Lander: the paper's DKRC (raw observations and actions), MPC on its lifted linear model", "lander",
         f"{_LANDER}:lander_faithful_mpc", "lander-dkrc-faithful", seeds="lander"),

@@ -197,8 +197,7 @@ def test_the_wide_profile_is_the_paper_profile_with_thirty_seeds_where_verdicts_
 
     paper, wide = get_profile("paper"), get_profile("paper-wide")
     assert wide.replace(name="paper", description=paper.description, verdict_seeds=paper.verdict_seeds,
-                        n_train_seeds=paper.n_train_seeds, lander_train_seeds=paper.lander_train_seeds,
-                        reference_seeds=paper.reference_seeds) == paper
+                        n_train_seeds=paper.n_train_seeds, lander_train_seeds=paper.lander_train_seeds) == paper
     for name in ("dkrc-mpc", "ddpg", "dkrc-faithful-mpc", "dkrc-mpc-kalman", "sb3-ddpg", "lander-dkrc-mpc",
                  "lander-dkrc-faithful-mpc"):
         assert registry.seeds_for(name, wide) == list(range(WIDE_SEEDS)), name

@@ -219,13 +219,13 @@ def test_the_controllers_whose_verdicts_depend_on_seeds_get_more_of_them():
 
     paper = get_profile("paper")
     verdict = {n for n, s in registry.CONTROLLERS.items() if s.seeds == "verdict"}
-    assert verdict == {"dkrc-mpc", "ddpg", "dkrc-faithful-mpc"}
+    assert verdict == {"dkrc-mpc", "ddpg", "dkrc-faithful-mpc", "sb3-ddpg"}
     assert registry.seeds_for("dkrc-mpc", paper) == list(range(10)) == registry.seeds_for("ddpg", paper)
+    assert registry.seeds_for("sb3-ddpg", paper) == list(range(10))  # the working DKRC's peer: every verdict seed
     assert registry.seeds_for("dkrc-local-mpc", paper) == list(range(5))
     assert paper.verdict_seed_list() == list(range(10))
     assert get_profile("paper-alt-seeds").verdict_seed_list() == list(range(10, 20))
-    assert registry.seeds_for("sb3-ddpg", paper) == list(range(3))
-    assert registry.seeds_for("lander-sb3", paper) == list(range(3))  # reference agents: as many as sb3-ddpg
+    assert registry.seeds_for("lander-sb3", paper) == list(range(3))  # the lander's reference agents
     assert registry.seeds_for("lander-dkrc-mpc", paper) == list(range(10))
     assert registry.seeds_for("optimal", paper) == [0]
     with pytest.raises(ValueError, match="verdict_seeds"):

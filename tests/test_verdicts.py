@@ -3,7 +3,7 @@ give is reached."""
 
 import pytest
 
-from dkrc_lib import paper
+from dkrc_lib import paper, registry
 from dkrc_lib.book import verdicts as V
 from dkrc_lib.evaluate.uncertainty import Interval
 
@@ -46,6 +46,18 @@ def test_the_controllers_judged_are_those_the_registry_names():
             assert all(methods[m].split()[0] == named[m] for m in methods), c["id"]
             assert set(methods) == set(named) or c["id"] in PAPER_ALONE, c["id"]
     assert judged == 17  # every claim about a DKRC controller (not the lifts of chapter 2, not DDPG's own)
+
+
+def test_a_comparison_with_ddpg_pits_each_dkrc_against_the_ddpg_of_its_stage():
+    compared = [c for c in paper.claims() if " against " in c.get("methods", {}).get("paper", "")]
+    assert len(compared) == 8
+    for c in compared:
+        assert c["methods"] == {m: f"{V.METHODS[m]} against {V.DDPG_PEERS[m]}" for m in ("paper", "working")}, c["id"]
+    for c in paper.claims():
+        if c["id"].startswith("ddpg-") and "against" not in c.get("methods", {}).get("paper", ""):
+            assert [c["methods"][m].split()[0] for m in ("paper", "working")] == [V.DDPG_PEERS["paper"],
+                                                                                   V.DDPG_PEERS["working"]], c["id"]
+    assert all(registry.CONTROLLERS[n].seeds == "verdict" for n in (*V.METHODS.values(), *V.DDPG_PEERS.values()))
 
 
 def test_a_judgement_keeps_its_parts():

@@ -26,7 +26,8 @@ __all__ = ["Judgement", "threshold", "judge", "undecided", "el_eom", "zoh_matric
            "pcc_learned", "l2_controllable", "dkrc_b_matrix", "dkrc_samples", "all_starts", "dkrc_exact_upright",
            "mpc_plan_followed", "mpc_plan_outliers", "el_mpc_range", "dkrc_vs_el_time", "most_games", "ddpg_not_exact",
            "dkrc_less_training", "ddpg_deterministic", "deployment_patterns", "energy_lower", "robust_noise", "lunar_lander",
-           "lander_plan_followed", "lander_drift_not_decoder", "RULES", "MIN_SEEDS", "METHODS", "LANDER_METHODS"]
+           "lander_plan_followed", "lander_drift_not_decoder", "RULES", "MIN_SEEDS", "METHODS", "LANDER_METHODS",
+           "DDPG_PEERS"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,10 @@ METHODS = {"paper": "dkrc-faithful-mpc", "working": "dkrc-mpc"}
 it, and the book's working DKRC (each registry entry's ``methods`` names it first)."""
 LANDER_METHODS = {"paper": "lander-dkrc-faithful-mpc", "working": "lander-dkrc-mpc"}
 """The same for the lander's claims."""
+DDPG_PEERS = {"paper": "ddpg", "working": "sb3-ddpg"}
+"""The DDPG each pendulum DKRC of :data:`METHODS` is compared with, at the same stage: the paper's
+DKRC against DDPG with the paper's settings, the working DKRC against the well-kept DDPG (a
+comparative claim's registry entry names both, ``"<DKRC> against <DDPG>"``)."""
 
 
 def threshold(claim_id: str, name: str) -> float:
