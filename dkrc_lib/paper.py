@@ -15,7 +15,7 @@ import numpy as np
 from .artifacts import read_json
 from .paths import PAPER_DIR
 
-__all__ = ["values", "value", "matrix", "angle", "printed_tolerance", "where", "claims", "claim",
+__all__ = ["values", "value", "matrix", "angle", "printed_tolerance", "where", "claims", "success_test", "claim",
            "paper_starts", "compare_printed"]
 
 _START_NAMES = {"pi": "lowest", "pi/2": "left horizontal", "-pi/2": "right horizontal",
@@ -125,6 +125,15 @@ def claims() -> list[dict]:
     if len(ids) != len(set(ids)):
         raise ValueError("claims.json has duplicate ids")
     return rows
+
+
+def success_test(name: str) -> float:
+    """A constant of the one success test of a pendulum game (``angle``, ``speed``, ``steps``), from
+    the registry of claims, where each has its reason."""
+    test = read_json(PAPER_DIR / "claims.json")["success_test"]
+    if name not in test:
+        raise KeyError(f"the success test has no constant {name!r}; it has {', '.join(test)}")
+    return test[name]["value"]
 
 
 def claim(claim_id: str) -> dict:

@@ -31,6 +31,19 @@ def test_every_claim_has_a_rule_and_its_thresholds_say_why():
         V.threshold("x", "margin")
 
 
+def test_the_success_test_lives_in_the_registry_with_its_reasons():
+    from dkrc_lib.artifacts import read_json
+    from dkrc_lib.evaluate import metrics
+    from dkrc_lib.paths import PAPER_DIR
+
+    test = read_json(PAPER_DIR / "claims.json")["success_test"]
+    assert set(test) == {"angle", "speed", "steps"} and all(len(t["reason"]) > 20 for t in test.values())
+    assert (metrics.SUCCESS_ANGLE, metrics.SUCCESS_SPEED, metrics.SUCCESS_STEPS) == tuple(
+        test[k]["value"] for k in ("angle", "speed", "steps"))
+    with pytest.raises(KeyError, match="no constant 'height'; it has angle, speed, steps"):
+        paper.success_test("height")
+
+
 PAPER_ALONE = {"lander-drift-not-decoder"}
 """Claims about a DKRC controller judged on the paper's method alone: the working one reads its
 plans without a decoder."""

@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from .. import paper
 from ..config import check_int
 from ..envs import angle_normalize
 
 __all__ = ["pcc", "pcc_range", "settling_step", "is_success", "SUCCESS_ANGLE", "SUCCESS_SPEED", "SUCCESS_STEPS", "mean_ci", "open_loop_errors"]
 
-SUCCESS_ANGLE = 0.1
-"""A game succeeds when |theta| <= SUCCESS_ANGLE rad ..."""
-SUCCESS_SPEED = 0.5
+SUCCESS_ANGLE = float(paper.success_test("angle"))
+"""A game succeeds when |theta| <= SUCCESS_ANGLE rad ... (the constants and their reasons:
+``data/paper/claims.json``'s ``success_test``)"""
+SUCCESS_SPEED = float(paper.success_test("speed"))
 """... and |thetadot| <= SUCCESS_SPEED rad/s ..."""
-SUCCESS_STEPS = 20
+SUCCESS_STEPS = int(paper.success_test("steps"))
 """... at every one of its last SUCCESS_STEPS steps."""
 
 
