@@ -84,6 +84,19 @@ def sb3_config(profile: str | Profile, steps: int | None = None) -> SB3Config:
     return SB3Config(total_steps=steps, learning_starts=min(10_000, max(steps // 2, 1)), **_curve(prof, steps))
 
 
+def sb3_paper_config(profile: str | Profile, steps: int | None = None) -> SB3Config:
+    """SB3's DDPG configured with the paper's DDPG table as :func:`ddpg_config` sets it (its steps,
+    discount, buffer, batch, target rate, the actor's and the critic's learning rates, networks,
+    Ornstein-Uhlenbeck noise, random steps and learning curve): the second implementation that
+    checks the book's own."""
+    paper = ddpg_config(profile, steps)
+    return SB3Config(total_steps=paper.total_steps, gamma=paper.gamma, buffer_size=paper.buffer_size,
+                     learning_starts=paper.learning_starts, learning_rate=paper.actor_lr,
+                     critic_learning_rate=paper.critic_lr, batch_size=paper.batch_size, tau=paper.tau,
+                     noise=paper.noise, noise_std=paper.noise_sigma, ou_theta=paper.ou_theta, net_arch=paper.hidden,
+                     eval_every=paper.eval_every, eval_games=paper.eval_games)
+
+
 def lander_dkrc_config(profile: str | Profile, seed: int = 0) -> DKRCConfig:
     """The faithful lander DKRC's configuration (the pendulum's defaults, the profile's epochs; K is
     the number of transitions its exploratory games give)."""

@@ -119,6 +119,9 @@ CONTROLLERS: dict[str, Spec] = {
                  ("steps", "reading"), "verdict"),
     "sb3-ddpg": Spec("stable-baselines3 DDPG with the rl-zoo hyperparameters", "pendulum", _ACTOR, "sb3-ddpg",
                      ("steps", "reading"), "verdict"),
+    "sb3-ddpg-paper": Spec("stable-baselines3 DDPG with the paper's hyperparameters (the paper's DDPG table): a second "
+                           "implementation that checks ddpg's", "pendulum", _ACTOR, "sb3-ddpg-paper",
+                           ("steps", "reading"), "default"),
     "lander-dkrc-faithful-mpc": Spec(
         "Lunar Lander: the paper's DKRC (raw observations and actions), MPC on its lifted linear model", "lander",
         f"{_LANDER}:lander_faithful_mpc", "lander-dkrc-faithful", seeds="lander"),

@@ -19,6 +19,7 @@ model                      what it is
 ``linear``                 the same lift and training with a linear model (its ablation)
 ``ddpg``                   the paper's DDPG (its table's hyperparameters)
 ``sb3-ddpg``               stable-baselines3 DDPG with rl-zoo's hyperparameters
+``sb3-ddpg-paper``         stable-baselines3 DDPG with the paper's DDPG table (the check of ``ddpg``)
 ``lander-dkrc-faithful``   the paper's DKRC on the lander (raw observations and actions)
 ``lander-bilinear``        lander-dkrc-mpc's bilinear lifted model of the flight
 ``lander-linear``          its linear ablation
@@ -121,6 +122,9 @@ MODELS: dict[str, ModelSpec] = {
     "sb3-ddpg": ModelSpec("stable-baselines3 DDPG with rl-zoo's hyperparameters", "pendulum",
                           lambda P, s, o: recipes.sb3_config(P, o.get("steps")), _ACTOR,
                           "dkrc_lib.learn.sb3:train_sb3_ddpg", ("steps",)),
+    "sb3-ddpg-paper": ModelSpec("stable-baselines3 DDPG with the paper's DDPG table", "pendulum",
+                                lambda P, s, o: recipes.sb3_paper_config(P, o.get("steps")), _ACTOR,
+                                "dkrc_lib.learn.sb3:train_sb3_ddpg", ("steps",)),
     "lander-dkrc-faithful": ModelSpec("the paper's DKRC on the lander (raw observations and actions)", "lander",
                                       lambda P, s, o: recipes.lander_dkrc_config(P, s), f"{_DKRC}:DKRCModel",
                                       f"{_DKRC}:train_lander_dkrc",

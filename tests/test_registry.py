@@ -22,13 +22,14 @@ def _zero_torque(obs):
 def test_names_are_the_books():
     assert registry.names() == ["dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc",
                                 "dkrc-state-kept-lqr", "dkrc-mpc", "dkrc-mpc-kalman", "dkrc-linear-mpc",
-                                "dkrc-local-mpc", "el-mpc", "el-lqr", "optimal", "ddpg", "sb3-ddpg", "lander-dkrc-faithful-mpc",
+                                "dkrc-local-mpc", "el-mpc", "el-lqr", "optimal", "ddpg", "sb3-ddpg", "sb3-ddpg-paper",
+                                "lander-dkrc-faithful-mpc",
                                 "lander-dkrc-mpc", "lander-dkrc-linear-mpc", "lander-heuristic", "lander-ddpg",
                                 "lander-sb3"]
     learned = {n for n in registry.names() if registry.CONTROLLERS[n].learned}
     assert learned == {"dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc", "dkrc-state-kept-lqr",
                        "dkrc-mpc", "dkrc-mpc-kalman", "dkrc-linear-mpc", "dkrc-local-mpc", "ddpg", "sb3-ddpg",
-                       "lander-dkrc-faithful-mpc", "lander-dkrc-mpc", "lander-dkrc-linear-mpc", "lander-ddpg",
+                       "sb3-ddpg-paper", "lander-dkrc-faithful-mpc", "lander-dkrc-mpc", "lander-dkrc-linear-mpc", "lander-ddpg",
                        "lander-sb3"}
     assert set(registry.names("lander")) == {n for n in registry.names() if n.startswith("lander-")}
     assert set(registry.names("pendulum")) | set(registry.names("lander")) == set(registry.names())
@@ -252,4 +253,4 @@ def test_the_reading_setting_is_a_word_for_the_controllers_that_read_cos_and_sin
         registry.check_settings("dkrc-local-mpc", {"reading": "raw"})
     assert {n for n, s in registry.CONTROLLERS.items() if "reading" in s.settings} == {
         "dkrc-faithful-mpc", "dkrc-faithful-lqr", "dkrc-state-kept-mpc", "dkrc-state-kept-lqr", "dkrc-mpc",
-        "dkrc-mpc-kalman", "dkrc-linear-mpc", "el-mpc", "ddpg", "sb3-ddpg"}
+        "dkrc-mpc-kalman", "dkrc-linear-mpc", "el-mpc", "ddpg", "sb3-ddpg", "sb3-ddpg-paper"}

@@ -95,3 +95,53 @@ def test_training_writes_no_log_folders(monkeypatch, tmp_path):
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))  # SB3's default logger writes here
     sb3.train_sb3_ddpg(TINY, seed=1)
     assert list(tmp_path.glob("SB3-*")) == []
+
+
+def test_the_paper_configuration_is_the_papers_ddpg_table_and_sb3_keeps_its_two_rates_and_ou_noise(monkeypatch):
+    from stable_baselines3.common import noise
+
+    from dkrc_lib import recipes
+
+    paper, cfg = recipes.ddpg_config("paper"), recipes.sb3_paper_config("paper")
+    assert (cfg.total_steps, cfg.gamma, cfg.buffer_size, cfg.batch_size, cfg.tau, cfg.learning_rate,
+            cfg.critic_learning_rate, cfg.net_arch, cfg.noise, cfg.noise_std, cfg.ou_theta, cfg.learning_starts) == \
+        (paper.total_steps, paper.gamma, paper.buffer_size, paper.batch_size, paper.tau, paper.actor_lr,
+         paper.critic_lr, paper.hidden, paper.noise, paper.noise_sigma, paper.ou_theta, paper.learning_starts)
+    assert cfg.critic_learning_rate == 10 * cfg.learning_rate  # the paper's table: 1e-2 and 1e-3
+    made = []
+    real = noise.OrnsteinUhlenbeckActionNoise
+
+    def recording(mean, sigma, theta, dt):
+        made.append(real(mean, sigma, theta=theta, dt=dt))
+        return made[-1]
+
+    monkeypatch.setattr(noise, "OrnsteinUhlenbeckActionNoise", recording)
+    tiny = TINY.replace(critic_learning_rate=1e-2, noise="ou", noise_std=0.2, total_steps=48, eval_every=48)
+    policy = sb3.train_sb3_ddpg(tiny, seed=0)
+    (ou,) = made
+    assert (ou._theta, float(ou._sigma[0]), ou._dt) == (0.15, 0.2, 1.0)  # one step of the process per env step
+    assert ou.noise_prev.shape == (1,) and policy.train_samples == 48
+    with pytest.raises(ValueError, match="noise"):
+        TINY.replace(noise="pink")
+    with pytest.raises(ValueError, match="critic_learning_rate"):
+        TINY.replace(critic_learning_rate=-1.0)
+
+
+def test_the_critic_learns_at_its_own_rate():
+    from stable_baselines3 import DDPG
+
+    seen = {}
+    original = DDPG.train
+
+    def spy(self, gradient_steps, batch_size=100):
+        original(self, gradient_steps, batch_size)
+        seen["actor"] = self.actor.optimizer.param_groups[0]["lr"]
+        seen["critic"] = self.critic.optimizer.param_groups[0]["lr"]
+
+    DDPG.train = spy
+    try:
+        sb3.train_sb3_ddpg(TINY.replace(learning_rate=1e-3, critic_learning_rate=1e-2, total_steps=40,
+                                        eval_every=40), seed=0)
+    finally:
+        DDPG.train = original
+    assert seen == {"actor": 1e-3, "critic": 1e-2}

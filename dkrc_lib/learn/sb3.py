@@ -7,6 +7,12 @@ rate 1e-3, net [400, 300], batch 256 (the library's default), tau 0.005
 action noise in its scaled action space [-1, 1], so the std is 0.1 there
 (0.2 N m of torque).
 
+The same SB3 DDPG configured with the paper's DDPG table (``sb3-ddpg-paper``:
+:func:`dkrc_lib.recipes.sb3_paper_config`) checks the book's own implementation of the paper's
+DDPG (:mod:`dkrc_lib.learn.ddpg`): the table's discount, buffer, batch, target rate, steps and its
+two learning rates (the actor's and the critic's, which SB3 otherwise shares), the same networks
+and the same Ornstein-Uhlenbeck noise (``n' = n - theta n + sigma N(0, 1)``, reset at each game).
+
 The trained actor is copied into :class:`dkrc_lib.learn.ddpg.Actor` (the same
 Linear-ReLU-Linear-ReLU-Linear-tanh network) and saved as safetensors: SB3's own
 zip format unpickles on load, which this project does not do.
@@ -30,7 +36,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ..config import Config, check_int, check_positive, check_seed
+from ..config import Config, check_choice, check_int, check_positive, check_seed
 from .actor import ActorPolicy
 from .ddpg import Actor
 from .nets import mlp, use_fast_cpu
@@ -55,7 +61,9 @@ class SB3Config(Config):
     learning_starts: int = 10_000
     """Steps of random actions before the first update."""
     learning_rate: float = 1e-3
-    """Adam learning rate of actor and critic."""
+    """Adam learning rate of the actor, and of the critic unless :attr:`critic_learning_rate` is set."""
+    critic_learning_rate: float | None = None
+    """Adam learning rate of the critic (None: :attr:`learning_rate`, SB3's one rate for both)."""
     batch_size: int = 256
     """Mini-batch size."""
     tau: float = 0.005
@@ -65,7 +73,12 @@ class SB3Config(Config):
     gradient_steps: int = 1
     """Gradient steps per update."""
     noise_std: float = 0.1
-    """Std of the Gaussian action noise, in SB3's scaled action space [-1, 1]."""
+    """Scale of the action noise, in SB3's scaled action space [-1, 1]: the Gaussian's std, or the
+    Ornstein-Uhlenbeck process's sigma."""
+    noise: str = "gaussian"
+    """Exploration noise: ``"gaussian"`` (rl-zoo's) or ``"ou"`` (Ornstein-Uhlenbeck, the paper's DDPG's)."""
+    ou_theta: float = 0.15
+    """Mean reversion of the Ornstein-Uhlenbeck noise (``noise="ou"``)."""
     net_arch: tuple[int, ...] = (400, 300)
     """Hidden widths of actor and critic."""
     eval_every: int = 5_000
@@ -83,7 +96,11 @@ class SB3Config(Config):
         if not 0 < check_positive("gamma", self.gamma) < 1 or not check_positive("tau", self.tau) <= 1:
             raise ValueError("gamma must be in (0, 1) and tau in (0, 1]")
         check_positive("learning_rate", self.learning_rate)
+        if self.critic_learning_rate is not None:
+            check_positive("critic_learning_rate", self.critic_learning_rate)
         check_positive("noise_std", self.noise_std, allow_zero=True)
+        check_choice("noise", self.noise, ("gaussian", "ou"))
+        check_positive("ou_theta", self.ou_theta, allow_zero=True)
 
     @property
     def hidden(self) -> tuple[int, ...]:
@@ -108,8 +125,17 @@ def train_sb3_ddpg(cfg: SB3Config, seed: int = 0, progress: bool = False) -> Act
     import gymnasium as gym
     from stable_baselines3 import DDPG
     from stable_baselines3.common.logger import Logger
-    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+    from stable_baselines3.common.utils import update_learning_rate
     from tqdm import tqdm
+
+    class TwoRateDDPG(DDPG):
+        """SB3's DDPG with the critic's own learning rate (SB3 sets one rate on both optimisers at
+        every update; this sets the critic's after it)."""
+
+        def _update_learning_rate(self, optimizers):
+            super()._update_learning_rate(optimizers)
+            update_learning_rate(self.critic.optimizer, cfg.critic_learning_rate)
 
     from ..evaluate.rollouts import curve_starts, rollout
 
@@ -120,12 +146,14 @@ def train_sb3_ddpg(cfg: SB3Config, seed: int = 0, progress: bool = False) -> Act
     torch.manual_seed(seed)
     start = time.perf_counter()
     env = gym.make("Pendulum-v1")
-    model = DDPG(
+    # SB3 adds the noise to the scaled action in [-1, 1]: rl-zoo's std 0.1, the paper's DDPG's OU
+    # sigma 0.2, as they are; dt 1: the paper's DDPG's process, one step of it per environment step
+    noise = (NormalActionNoise(np.zeros(1), cfg.noise_std * np.ones(1)) if cfg.noise == "gaussian" else
+             OrnsteinUhlenbeckActionNoise(np.zeros(1), cfg.noise_std * np.ones(1), theta=cfg.ou_theta, dt=1.0))
+    model = (DDPG if cfg.critic_learning_rate is None else TwoRateDDPG)(
         "MlpPolicy", env, gamma=cfg.gamma, buffer_size=cfg.buffer_size, learning_starts=cfg.learning_starts,
         learning_rate=cfg.learning_rate, batch_size=cfg.batch_size, tau=cfg.tau,
-        train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps,
-        # SB3 adds this noise to the scaled action in [-1, 1]: the std is rl-zoo's 0.1 as it is
-        action_noise=NormalActionNoise(np.zeros(1), cfg.noise_std * np.ones(1)),
+        train_freq=cfg.train_freq, gradient_steps=cfg.gradient_steps, action_noise=noise,
         # fused Adam: the same update rule in one kernel per step (about 4x faster on the CPU)
         policy_kwargs={"net_arch": list(cfg.net_arch), "optimizer_kwargs": {"fused": True}}, seed=seed,
         device="cpu", verbose=0,
