@@ -66,7 +66,7 @@ def test_value_before_the_last_step_is_the_stage_cost():
     np.testing.assert_allclose(g.actions, [-2, -1, 0, 1, 2])
 
 
-def test_dp_equals_brute_force_when_the_dynamics_stay_on_the_grid(monkeypatch):
+def test_dp_equals_brute_force_when_the_dynamics_stay_on_the_grid():
     # dynamics that map grid points to grid points need no interpolation: the DP must then equal
     # the minimum over every action sequence, found by exhaustive search
     n_th, n_w, steps = 8, 5, 3
@@ -76,8 +76,7 @@ def test_dp_equals_brute_force_when_the_dynamics_stay_on_the_grid(monkeypatch):
         k = np.round(np.asarray(u) / 2.0)  # actions -2, 0, 2 -> -1, 0, 1 grid cells
         return th + k * dth, np.clip(thd - k * dw, -8, 8)
 
-    monkeypatch.setattr(optimal, "pendulum_step", step)
-    g = optimal.solve_dp(n_th, n_w, n_actions=3, steps=steps)
+    g = optimal.solve_dp(n_th, n_w, n_actions=3, steps=steps, predict=step)
     for i, j in itertools.product(range(n_th), range(n_w)):
         best = np.inf
         for seq in itertools.product(g.actions, repeat=steps):

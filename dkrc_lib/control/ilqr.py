@@ -3,10 +3,12 @@
 The plan minimises, over inputs ``u_0 .. u_{H-1}`` within ``|u| <= umax``,
 
 .. math::
-    J = \\sum_{k=1}^{H-1} \\ell(z_k) + z_H^\\top P z_H + \\sum_{k=0}^{H-1} u_k^\\top R u_k,
+    J = \\sum_{k=1}^{H-1} \\ell(z_k) + V_H(z_H) + \\sum_{k=0}^{H-1} u_k^\\top R u_k,
     \\qquad z_{k+1} = f(z_k, u_k),
 
-on a model with ``step`` (f) and ``linearise`` (its Jacobians along a trajectory). Each iteration
+with the terminal cost ``V_H(z) = z^T P z`` (or a value beyond the horizon,
+:mod:`dkrc_lib.control.value`), on a model with ``step`` (f) and ``linearise`` (its Jacobians along
+a trajectory). Each iteration
 linearises the model along the current plan, models the stage cost ``l`` as a quadratic there
 (Gauss-Newton: the cost's ``(W_k, q_k)`` on the outputs ``y = C z``), solves that linear-quadratic
 problem by a backward Riccati pass (gains ``k_k``, ``K_k``) and rolls the *model* out with the
@@ -61,9 +63,10 @@ def rollout(step, z0, us) -> np.ndarray:
     return z
 
 
-def _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg):
+def _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg, terminal=None):
     """The gains (k (H, m), K (H, m, n)) of the LQ problem around (z, u); the stage cost of step 0 is a
-    constant (the state is given) and is left out, as in :class:`dkrc_lib.control.mpc.MPC`."""
+    constant (the state is given) and is left out, as in :class:`dkrc_lib.control.mpc.MPC`. The
+    terminal cost is ``z^T P z``, or ``terminal``'s (its ``derivatives`` at ``z_H``)."""
     H, n = As.shape[0], As.shape[1]
     m = Bs.shape[2]
     y = z[:H] @ C.T
@@ -71,8 +74,10 @@ def _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg):
     lx = 2.0 * np.matmul(y[:, None, :], WC)[:, 0] + qs @ C
     lxx = 2.0 * (C.T @ WC)
     lx[0], lxx[0] = 0.0, 0.0
-    Vx = 2.0 * P @ z[H]
-    Vxx = 2.0 * P
+    if terminal is None:
+        Vx, Vxx = 2.0 * P @ z[H], 2.0 * P
+    else:
+        Vx, Vxx = (np.ascontiguousarray(a, dtype=float) for a in terminal.derivatives(z[H]))
     if m == 1:
         return _backward_one(np.ascontiguousarray(As), np.ascontiguousarray(Bs[:, :, 0]), lx, lxx, Vx, Vxx,
                              np.ascontiguousarray(u[:, 0]), float(2.0 * R[0] + reg), float(R[0]), float(umax[0]))
@@ -213,7 +218,7 @@ def _feedback(step, z, u, k, K, a, umax):
 
 
 def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, tol: float = 1e-3,
-         reg: float = 1e-6, steps=(1.0, 0.5, 0.25, 0.125, 0.0625)) -> Plan:
+         reg: float = 1e-6, steps=(1.0, 0.5, 0.25, 0.125, 0.0625), terminal=None) -> Plan:
     """Plan from ``z0`` by iterative LQR, starting from the inputs ``u_init`` (H, m).
 
     Parameters
@@ -228,6 +233,10 @@ def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, to
         around each state ``z_k`` (row 0 is not used).
     P, R, umax, C
         Terminal weight (n, n), input weights (m,), bounds (m,) and output map (p, n).
+    terminal
+        A terminal cost other than ``z^T P z`` (then ``P`` is not used): an object whose
+        ``derivatives(z)`` gives its gradient (n,) and a positive semidefinite Hessian (n, n) at the
+        plan's last state (:mod:`dkrc_lib.control.value`); ``cost`` must include its value.
     iterations, tol
         At most ``iterations`` backward passes; stop when no input moved by more than ``tol``.
     """
@@ -249,7 +258,7 @@ def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, to
     for done in range(1, iterations + 1):
         As, Bs, _ = model.linearise(z[:-1], u)
         Ws, qs = stage(z[:-1])
-        k, K = _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg)
+        k, K = _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg, terminal)
         for a in steps:
             if bilinear is None:
                 u_new, z_new = _feedback(step, z, u, k, K, a, umax)

@@ -87,8 +87,11 @@ class ValueGrid:
                 + (1 - fx) * fy * V[i0, j1] + fx * fy * V[i1, j1])
 
 
-def solve_dp(n_theta: int, n_thetadot: int, n_actions: int = 41, steps: int = 200, progress: bool = False) -> ValueGrid:
-    """Backward dynamic programming for the ``steps``-step game on a grid."""
+def solve_dp(n_theta: int, n_thetadot: int, n_actions: int = 41, steps: int = 200, progress: bool = False,
+             predict=pendulum_step) -> ValueGrid:
+    """Backward dynamic programming for the ``steps``-step game on a grid, with the exact update or
+    another one-step map ``predict(theta, thetadot, u) -> (theta', thetadot')`` (a model's:
+    :func:`dkrc_lib.control.value.model_transition`), evaluated once on the grid."""
     for name, v in (("n_theta", n_theta), ("n_thetadot", n_thetadot), ("n_actions", n_actions), ("steps", steps)):
         check_int(name, v, minimum=2)
     from tqdm import tqdm
@@ -98,7 +101,9 @@ def solve_dp(n_theta: int, n_thetadot: int, n_actions: int = 41, steps: int = 20
     actions = np.linspace(-MAX_TORQUE, MAX_TORQUE, n_actions)
     TH, W, U = np.meshgrid(theta, thetadot, actions, indexing="ij")
     cost = pendulum_cost(TH, W, U)
-    nth, nw = pendulum_step(TH, W, U)
+    nth, nw = predict(TH, W, U)
+    if not (np.all(np.isfinite(nth)) and np.all(np.isfinite(nw))):
+        raise ValueError("the one-step map predicts non-finite states on the grid")
     grid = ValueGrid(theta, thetadot, np.zeros((steps + 1, n_theta, n_thetadot), dtype=np.float32), actions)
     for t in tqdm(range(steps - 1, -1, -1), desc="dynamic programming", disable=not progress, leave=False):
         q = cost + grid.interp(t + 1, nth, nw)

@@ -150,13 +150,20 @@ class BilinearMPC(Policy):
     estimator
         A state estimator on the model (:class:`~dkrc_lib.control.estimate.ModelKalman`): the plan
         starts from z of its estimate instead of z of the reading alone; None (the default): no filter.
+    terminal_value
+        A value beyond the horizon (:class:`~dkrc_lib.control.value.TerminalValue`) as the terminal
+        cost instead of ``z^T P z`` (the planner ``"ilqr"`` only); None (the default): ``z^T P z``.
     """
 
     def __init__(self, model, horizon: int | None = None, cost: str | None = None, backend: str = "osqp",
                  planner: str = "rti", iterations: int = 3, first_iterations: int = 30, tol: float = 1e-3,
-                 directions: bool = False, task: Task = PENDULUM, override: bool = True, estimator=None):
+                 directions: bool = False, task: Task = PENDULUM, override: bool = True, estimator=None,
+                 terminal_value=None):
         self.cost = task.check_cost(cost)
         self.planner = check_choice("planner", planner, PLANNERS)
+        if terminal_value is not None and self.planner != "ilqr":
+            raise ValueError("a terminal value needs the planner 'ilqr'")
+        self.terminal_value = terminal_value
         if self.planner == "ilqr" and task.terminal_cost(task.goal, self.cost) is not None:
             raise ValueError(f"the cost {self.cost!r} needs the planner 'rti' (iLQR takes a quadratic terminal weight)")
         task.check_model(model, "BilinearMPC")
@@ -221,9 +228,11 @@ class BilinearMPC(Policy):
 
     def trajectory_cost(self, z, us) -> float:
         """The cost the planner minimises, of states z (H+1, n) and inputs us (H, m): the task's stage
-        cost of steps 1..H-1, the terminal value ``z_H^T P z_H`` and the input cost."""
+        cost of steps 1..H-1, the terminal value (``z_H^T P z_H``, or :attr:`terminal_value`'s) and
+        the input cost."""
         stage = self.task.stage_cost(self.model.state_of(z[1:self.horizon]), self.cost)
-        return stage + float(z[-1] @ self.mpc.P @ z[-1]) + float(np.sum(self.mpc.R * us**2))
+        end = float(z[-1] @ self.mpc.P @ z[-1]) if self.terminal_value is None else self.terminal_value.value(z[-1])
+        return stage + end + float(np.sum(self.mpc.R * us**2))
 
     def act(self, obs):
         x = self.task.read(obs, self.reading)
@@ -248,7 +257,8 @@ class BilinearMPC(Policy):
                                       None if slope is None else np.tile(slope, (self.horizon, 1)))
         first, started = self.mpc.plan_u is None, time.perf_counter()
         plan = partial(ilqr, self.model, z0, cost=self.trajectory_cost, stage=self._stage, P=self.mpc.P,
-                       R=self.mpc.R, umax=self.mpc.umax, C=self.model.C_z, tol=self.tol)
+                       R=self.mpc.R, umax=self.mpc.umax, C=self.model.C_z, tol=self.tol,
+                       terminal=self.terminal_value)
         if first and self.directions:  # a few iterations from every guess, then the cheapest refined
             tried = [plan(u0, iterations=self.iterations)
                      for u0 in [self.nominal_inputs(), *self.first_guesses(z0)]]
