@@ -203,19 +203,20 @@ def main(argv: list[str] | None = None) -> int:
     kernel.skip_unused_imports()  # before papermill, jupytext or the build load nbformat and jsonschema
     from . import artifacts
     from .artifacts import ArtifactError
-    from .book import pipeline
+    from .book import build as book_build
+    from .book import execute, layout
     from .datalock import hold
     from .paths import data_dir
 
-    book_dir = args.book_dir if getattr(args, "book_dir", None) else pipeline.BOOK_DIR
+    book_dir = args.book_dir if getattr(args, "book_dir", None) else layout.BOOK_DIR
     writes = args.command in ("run", "evaluate", "sweep", "build")
     before = _kept(data_dir())
     try:
         with hold(data_dir(), "python -m dkrc_lib " + " ".join(argv)) if writes else contextlib.nullcontext():
             if writes:
                 artifacts.remove_stale_temporaries(data_dir())  # a killed writer's half-written files
-            return _command(args, book_dir, pipeline)
-    except (ValueError, FileNotFoundError, pipeline.ChapterFailed, pipeline.BuildFailed, ArtifactError,
+            return _command(args, book_dir)
+    except (ValueError, FileNotFoundError, execute.ChapterFailed, book_build.BuildFailed, ArtifactError,
             RunError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -233,13 +234,16 @@ def _kept(root) -> tuple[int, int]:
             sum(1 for _ in (root / "results").rglob("*.json")))
 
 
-def _command(args, book_dir, pipeline) -> int:
+def _command(args, book_dir) -> int:
+    from .book import build as book_build
+    from .book import execute, layout
+
     if args.command == "chapters":
-        print("\n".join(pipeline.chapters()))
+        print("\n".join(layout.chapters()))
     elif args.command == "run":
         extra = dict(args.param)
-        pipeline.run_chapters(args.chapters, args.profile, book_dir, seed=args.seed, extra=extra, force=args.force,
-                              engine=args.engine, address=args.address)
+        execute.run_chapters(args.chapters, args.profile, book_dir, seed=args.seed, extra=extra, force=args.force,
+                             engine=args.engine, address=args.address)
     elif args.command == "evaluate":
         _evaluate(args)
     elif args.command == "sweep":
@@ -253,6 +257,6 @@ def _command(args, book_dir, pipeline) -> int:
         print(f"{len(table)} verdicts compared: {flips} firm verdict(s) differ")
         return 1 if flips else 0
     elif args.command == "build":
-        index = pipeline.build_book(book_dir, strict=not args.no_strict)
+        index = book_build.build_book(book_dir, strict=not args.no_strict)
         print(f"The book is at {index}")
     return 0

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 from conftest import own_processes
-from dkrc_lib.book import pipeline
+from dkrc_lib.paths import REPO_ROOT
 
 
 FAULTED = "05_ddpg"
@@ -25,7 +25,7 @@ def start(args: list, data: Path, env: dict | None = None) -> subprocess.Popen:
     """``python -m dkrc_lib ARGS`` in a process group of its own, its stderr in a file (``.log``);
     ``env``: the environment (default: this process's), its data folder set to ``data``."""
     log = tempfile.TemporaryFile("w+")
-    proc = subprocess.Popen([sys.executable, "-m", "dkrc_lib", *args], cwd=pipeline.REPO_ROOT,
+    proc = subprocess.Popen([sys.executable, "-m", "dkrc_lib", *args], cwd=REPO_ROOT,
                             env={**(os.environ if env is None else env), "DKRC_DATA_DIR": str(data)},
                             start_new_session=True, stdout=subprocess.DEVNULL, stderr=log, text=True)
     proc.log = log

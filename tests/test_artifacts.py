@@ -54,12 +54,12 @@ def test_a_killed_writers_old_temporary_files_are_removed_and_a_writing_ones_are
 
 def test_every_writing_command_removes_stale_temporary_files_under_its_lock(monkeypatch, tmp_path):
     from dkrc_lib import cli
-    from dkrc_lib.book import pipeline
+    from dkrc_lib.book import execute
 
     monkeypatch.setenv("DKRC_DATA_DIR", str(tmp_path))
     seen = []
     monkeypatch.setattr(artifacts, "remove_stale_temporaries", lambda folder: seen.append(folder))
-    monkeypatch.setattr(pipeline, "run_chapters", lambda *a, **k: {})
+    monkeypatch.setattr(execute, "run_chapters", lambda *a, **k: {})
     assert cli.main(["run", "report", "--profile", "quick", "--book-dir", str(tmp_path / "book")]) == 0
     assert seen == [tmp_path]
     assert cli.main(["chapters"]) == 0 and seen == [tmp_path]  # a command that writes nothing

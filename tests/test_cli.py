@@ -11,7 +11,7 @@ import sys
 import pytest
 
 from dkrc_lib import cli
-from dkrc_lib.book import pipeline
+from dkrc_lib.book import build, execute, layout
 
 
 def _main(capsys, *args):
@@ -27,7 +27,7 @@ def _main(capsys, *args):
 @pytest.fixture
 def no_kernel(monkeypatch):
     """Fail the test if a chapter would be executed."""
-    monkeypatch.setattr(pipeline, "run_chapter", lambda *a, **k: pytest.fail("a chapter started"))
+    monkeypatch.setattr(execute, "run_chapter", lambda *a, **k: pytest.fail("a chapter started"))
 
 
 def test_python_m_dkrc_lib_refuses_an_unknown_parameter(tmp_path):
@@ -69,32 +69,32 @@ def test_run_refuses_bad_input_before_any_kernel_starts(capsys, tmp_path, no_ker
 
 
 def test_build_refuses_a_book_with_missing_chapters(capsys, tmp_path):
-    pipeline.prepare_book_dir(tmp_path)
+    layout.prepare_book_dir(tmp_path)
     code, _, err = _main(capsys, "build", "--book-dir", str(tmp_path))
     assert code == 2 and "error: chapters not executed yet: 01_euler_lagrange" in err
 
 
 def test_a_failed_build_is_reported_with_exit_code_2(monkeypatch, capsys):
     def fail(book_dir, strict=True):
-        raise pipeline.BuildFailed("the book did not build (1 warnings or errors):\nintro.md:3: WARNING: undefined")
+        raise build.BuildFailed("the book did not build (1 warnings or errors):\nintro.md:3: WARNING: undefined")
 
-    monkeypatch.setattr(pipeline, "build_book", fail)
+    monkeypatch.setattr(build, "build_book", fail)
     code, _, err = _main(capsys, "build")
     assert code == 2 and err.startswith("error: the book did not build") and "WARNING: undefined" in err
 
 
 def test_a_failed_chapter_is_reported_with_exit_code_2(monkeypatch, capsys):
     def fail(*args, **kwargs):
-        raise pipeline.ChapterFailed("chapter 01_euler_lagrange failed in cell 3")
+        raise execute.ChapterFailed("chapter 01_euler_lagrange failed in cell 3")
 
-    monkeypatch.setattr(pipeline, "run_chapters", fail)
+    monkeypatch.setattr(execute, "run_chapters", fail)
     code, _, err = _main(capsys, "run", "--profile", "quick")
     assert code == 2 and "error: chapter 01_euler_lagrange failed in cell 3" in err
 
 
 def test_run_passes_the_checked_options_on(monkeypatch, capsys, tmp_path):
     calls = []
-    monkeypatch.setattr(pipeline, "run_chapters", lambda *a, **k: calls.append((a, k)) or {})
+    monkeypatch.setattr(execute, "run_chapters", lambda *a, **k: calls.append((a, k)) or {})
     code, _, _ = _main(capsys, "run", "euler_lagrange", "--profile", "quick", "--seed", "2", "--book-dir",
                        str(tmp_path), "-p", "n_checks=5")
     assert code == 0
@@ -112,7 +112,7 @@ def test_run_passes_the_checked_options_on(monkeypatch, capsys, tmp_path):
 
 def test_chapters_lists_the_chapters(capsys):
     code, out, _ = _main(capsys, "chapters")
-    assert code == 0 and out.split() == pipeline.chapters()
+    assert code == 0 and out.split() == layout.chapters()
 
 
 @pytest.mark.parametrize("args, message", [

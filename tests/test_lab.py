@@ -16,7 +16,8 @@ from pathlib import Path
 import pytest
 
 from conftest import free_port
-from dkrc_lib.book import pipeline
+from dkrc_lib.book import execute
+from dkrc_lib.paths import REPO_ROOT
 
 CHAPTER = "notebooks/01_euler_lagrange.md"
 RUN = (1, 2, 4, 6)
@@ -37,10 +38,10 @@ def server(tmp_path):
     """A Jupyter server on a free local port, rooted at the repository, with its own token and a
     data folder of its own; stopped (SIGTERM, then SIGKILL) afterwards."""
     port, token = free_port(), uuid.uuid4().hex
-    env = {**os.environ, **pipeline.KERNEL_ENV, "DKRC_DATA_DIR": str(tmp_path / "data"),
+    env = {**os.environ, **execute.KERNEL_ENV, "DKRC_DATA_DIR": str(tmp_path / "data"),
            "JUPYTER_RUNTIME_DIR": str(tmp_path / "runtime")}
     args = [sys.executable, "-m", "jupyter", "server", "--no-browser", f"--port={port}", "--ip=127.0.0.1",
-            f"--ServerApp.token={token}", f"--ServerApp.root_dir={pipeline.REPO_ROOT}"]
+            f"--ServerApp.token={token}", f"--ServerApp.root_dir={REPO_ROOT}"]
     if os.geteuid() == 0:
         args.append("--allow-root")
     log = open(tmp_path / "server.log", "w")
@@ -123,4 +124,4 @@ def test_a_chapter_opens_as_a_notebook_and_its_first_cells_run_on_the_projects_k
     lagrangian = [json.dumps(m["content"]["data"]) for m in results[3] if m["msg_type"] == "display_data"]
     assert any("mathcal{L}" in s for s in lagrangian), lagrangian
     printed = "".join(m["content"].get("text", "") for m in results[4] if m["msg_type"] == "stream").split()
-    assert printed[0] == sys.executable and Path(printed[1]).parent == pipeline.REPO_ROOT / "dkrc_lib"
+    assert printed[0] == sys.executable and Path(printed[1]).parent == REPO_ROOT / "dkrc_lib"

@@ -2,7 +2,7 @@
 
 The chapters run into a temporary book folder, with generated data in a temporary folder too, so
 nothing from an earlier build is reused; two at a time (the machine's two cores), each once the
-chapters it builds on are done (``pipeline.BUILDS_ON``): a chapter's quick kernel mostly keeps one
+chapters it builds on are done (``execute.BUILDS_ON``): a chapter's quick kernel mostly keeps one
 core busy.
 """
 
@@ -17,7 +17,7 @@ import pytest
 import browser
 import runs
 from dkrc_lib import paper
-from dkrc_lib.book import animation, ledger, pipeline
+from dkrc_lib.book import animation, build, execute, layout, ledger
 from report_page import missing_ledger_rows
 
 ANIMATED = {"chapters/06_strategies.html", "chapters/07_robustness.html", "chapters/08_lunar_lander.html"}
@@ -33,7 +33,7 @@ def book(tmp_path_factory):
     root.mkdir()
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("DKRC_DATA_DIR", str(root / "data"))
-        yield pipeline.prepare_book_dir(root / "book")
+        yield layout.prepare_book_dir(root / "book")
 
 
 @pytest.fixture(scope="module")
@@ -42,15 +42,15 @@ def executed(book):
     marked for the fault tests, which wait for one of its chapters (``runs.chapters_root``)."""
     (book.parent / "started").touch()
     try:
-        pipeline.run_chapters(None, "quick", book, echo=lambda *a, **k: None, jobs=2)
-    except pipeline.ChapterFailed as err:
+        execute.run_chapters(None, "quick", book, echo=lambda *a, **k: None, jobs=2)
+    except execute.ChapterFailed as err:
         return str(err)
     finally:
         (book.parent / "ended").touch()
     return None
 
 
-@pytest.mark.parametrize("chapter", pipeline.chapters())
+@pytest.mark.parametrize("chapter", layout.chapters())
 def test_chapter_executes(book, executed, chapter):
     assert not (book / "_failed" / f"{chapter}.ipynb").exists(), executed
     assert (book / "chapters" / f"{chapter}.ipynb").exists(), executed or f"{chapter} did not run"
@@ -58,11 +58,11 @@ def test_chapter_executes(book, executed, chapter):
 
 def _stamps(book) -> dict[str, dict]:
     """Each chapter's stamp: what it read (``inputs``) and how it ran (``run``)."""
-    return {stem: json.loads((book / "_stamps" / f"{stem}.json").read_text()) for stem in pipeline.chapters()}
+    return {stem: json.loads((book / "_stamps" / f"{stem}.json").read_text()) for stem in layout.chapters()}
 
 
 def test_chapters_run_side_by_side_read_nothing_the_other_made_meanwhile(book, executed):
-    """``pipeline.BUILDS_ON`` names every chapter a chapter reuses: of two chapters that ran at the
+    """``execute.BUILDS_ON`` names every chapter a chapter reuses: of two chapters that ran at the
     same time, neither read a model or a game the other wrote meanwhile (a file of the data folder
     written after both had started)."""
     assert executed is None, executed
@@ -82,7 +82,7 @@ def test_chapters_run_side_by_side_read_nothing_the_other_made_meanwhile(book, e
 
 def test_every_written_chapter_records_its_claims(book):
     frame = ledger.report_frame("quick")
-    stems = pipeline.chapters()
+    stems = layout.chapters()
     for claim in paper.claims():
         if claim["chapter"] not in stems:
             continue  # a chapter not written yet
@@ -109,7 +109,7 @@ def _built(book):
     build), or one of its own when a test runs alone."""
     html_dir = book / "_build" / "html"
     if not (html_dir / "index.html").exists():
-        pipeline.build_book(book, strict=True)
+        build.build_book(book, strict=True)
     return html_dir
 
 
@@ -121,8 +121,8 @@ def test_a_build_killed_while_sphinx_writes_pages_builds_again(book):
     building = runs.start(["build", "--book-dir", str(book)], data)
     runs.kill_when(building, lambda: len(runs.files(book / "_build" / "html" / "chapters", "*.html")) >= 3)
     assert runs.none_left(data)
-    index = pipeline.build_book(book, strict=True)
-    assert {p.stem for p in (index.parent / "chapters").glob("*.html")} == set(pipeline.chapters())
+    index = build.build_book(book, strict=True)
+    assert {p.stem for p in (index.parent / "chapters").glob("*.html")} == set(layout.chapters())
 
 
 DOWNLOADS = {"ledger", "head-to-head", "03-controllers", "05-ddpg-seeds", "06-every-controller", "07-noise",
@@ -174,17 +174,17 @@ def test_every_table_offered_for_download_opens_in_pandas_and_is_the_table_on_it
 def test_book_builds_strictly_and_offline(book):
     html_dir = _built(book)
     pages = list(html_dir.rglob("*.html"))
-    assert len(pages) >= len(pipeline.chapters()) + 1
+    assert len(pages) >= len(layout.chapters()) + 1
     remote = re.compile(r'<(?:script|link|img|iframe)[^>]+(?:src|href)="(?:https?:)?//', re.I)
     offenders = [p.name for p in pages if remote.search(p.read_text(errors="ignore"))]
     assert offenders == [], f"pages loading remote assets: {offenders}"
     assert (html_dir / "_static" / "mathjax" / "tex-chtml.js").exists()
     # the report page shows every recorded claim in a row that starts with its verdict, then its id
     report = (html_dir / "chapters" / "99_report.html").read_text()
-    frame = ledger.report_frame("quick", [c for c in pipeline.chapters() if c != "99_report"])
+    frame = ledger.report_frame("quick", [c for c in layout.chapters() if c != "99_report"])
     assert missing_ledger_rows(frame, report) == []
     tested = frame[frame["verdict"] != "not yet tested"]
-    assert len(tested) > 0 and set(tested["evidence"]) <= set(pipeline.chapters())
+    assert len(tested) > 0 and set(tested["evidence"]) <= set(layout.chapters())
     # no image is named by its hash: its alt text is the figure's caption
     alts = re.findall(r"<img\b[^>]*>", "".join(p.read_text(errors="ignore") for p in browser.pages(html_dir)))
     bad = [tag[:120] for tag in alts if browser.bad_alt((re.search(r'\balt="([^"]*)"', tag) or [None, None])[1])]
@@ -209,21 +209,21 @@ def test_book_builds_strictly_and_offline(book):
     assert "dkrc-mpc" in found and "DKRC-local" in found and "DDPG" in found
     # the execution-status page has a row per chapter; each chapter offers its notebook
     status = (html_dir / "status.html").read_text()
-    for stem in pipeline.chapters():
+    for stem in layout.chapters():
         assert f"chapters/{stem}.html" in status
         assert (html_dir / "_sources" / "chapters" / f"{stem}.ipynb").exists()
         assert f"_sources/chapters/{stem}.ipynb" in (html_dir / "chapters" / f"{stem}.html").read_text()
     assert "references" in (html_dir / "bibliography.html").read_text().lower()
     # each page says what it ran with
-    for stem in pipeline.chapters():
+    for stem in layout.chapters():
         if stem not in NOT_OURS:
             page = (html_dir / "chapters" / f"{stem}.html").read_text()
             assert "This page ran with" in page and "profile=quick" in page, stem
 
 
-@pytest.mark.parametrize("chapter", [c for c in pipeline.chapters() if c not in NOT_OURS])
+@pytest.mark.parametrize("chapter", [c for c in layout.chapters() if c not in NOT_OURS])
 def test_code_fits_the_column_cells_are_short_and_every_figure_is_cited(chapter):
-    notebook = jupytext.read(pipeline.NOTEBOOK_DIR / f"{chapter}.md")
+    notebook = jupytext.read(layout.NOTEBOOK_DIR / f"{chapter}.md")
     prose = "\n".join(c.source for c in notebook.cells if c.cell_type == "markdown")
     for cell in notebook.cells:
         if cell.cell_type != "code":
@@ -248,5 +248,5 @@ def test_every_page_reads_right_in_a_real_browser(book):
     if why_not:
         pytest.skip(f"no browser: {why_not}")
     html_dir = _built(book)
-    assert len(browser.pages(html_dir)) >= len(pipeline.chapters()) + 1
+    assert len(browser.pages(html_dir)) >= len(layout.chapters()) + 1
     assert browser.check_book(html_dir, animated=ANIMATED) == {}

@@ -1,9 +1,9 @@
-"""How chapters show themselves (dkrc_lib.book.pages) and the execution-status page (pipeline)."""
+"""How chapters show themselves (dkrc_lib.book.pages) and the execution-status page (dkrc_lib.book.status)."""
 
 import pandas as pd
 import pytest
 
-from dkrc_lib.book import ledger, pages, pipeline
+from dkrc_lib.book import execute, layout, ledger, pages, status
 from report_page import table_rows
 
 
@@ -18,15 +18,15 @@ def test_ran_with_shows_every_declared_parameter_with_its_value_in_effect():
 
 
 def test_a_kernel_of_the_pipeline_takes_the_parameters_it_declares_from_the_pipelines_note(monkeypatch):
-    """The note (pipeline.PARAMETERS_ENV) names what the chapter declares; a note about another
+    """The note (layout.PARAMETERS_ENV) names what the chapter declares; a note about another
     chapter (a kernel that runs a second chapter by hand) is not taken for this one's."""
     namespace = {"profile": "quick", "seed": 3, "n_checks": 12}
     read = pages.ran_with_text("01_euler_lagrange", namespace)  # no note: read from the chapter
-    monkeypatch.setenv(pipeline.PARAMETERS_ENV, "01_euler_lagrange:profile,seed,n_checks")
+    monkeypatch.setenv(layout.PARAMETERS_ENV, "01_euler_lagrange:profile,seed,n_checks")
     assert pages.ran_with_text("01_euler_lagrange", namespace) == read
-    monkeypatch.setenv(pipeline.PARAMETERS_ENV, "01_euler_lagrange:profile")
+    monkeypatch.setenv(layout.PARAMETERS_ENV, "01_euler_lagrange:profile")
     assert pages.ran_with_text("01_euler_lagrange", namespace) == "ran with profile=quick"  # the note is used
-    monkeypatch.setenv(pipeline.PARAMETERS_ENV, "09_sample_efficiency:profile,seed,transitions")
+    monkeypatch.setenv(layout.PARAMETERS_ENV, "09_sample_efficiency:profile,seed,transitions")
     assert pages.ran_with_text("01_euler_lagrange", namespace) == read
 
 
@@ -61,20 +61,20 @@ def test_the_report_table_shows_both_methods_and_links_the_evidence():
 
 
 def test_the_status_page_says_how_each_chapter_ran(tmp_path, monkeypatch):
-    monkeypatch.setattr(pipeline, "chapters", lambda: ["01_a", "02_b"])
+    monkeypatch.setattr(layout, "chapters", lambda: ["01_a", "02_b"])
     stamps = tmp_path / "_stamps"
     stamps.mkdir()
-    run = pipeline.run_record({"profile": "quick", "seed": 2, "n": 5}, 12.34)
+    run = execute.run_record({"profile": "quick", "seed": 2, "n": 5}, 12.34)
     assert run["profile"] == "quick" and run["seed"] == 2 and run["seconds"] == 12.3 and run["commit"]
     (stamps / "01_a.json").write_text(pd.Series({"chapter": "01_a", "inputs": {}, "run": run}).to_json())
-    page = pipeline.write_status_page(tmp_path).read_text()
+    page = status.write_status_page(tmp_path).read_text()
     assert page.startswith("(status)=\n# How each chapter ran")
     assert "| {doc}`chapters/01_a` | quick | 2 | `n=5` | 12.3 | " in page
     assert "| {doc}`chapters/02_b` | unknown | unknown | none | unknown |" in page
     from dkrc_lib import numerics
 
     assert run["numerics"] == numerics.state() and f"- `{numerics.state()}`" in page
-    assert pipeline.STATUS_PAGE in pipeline._GENERATED  # generated, never copied as a source
+    assert layout.STATUS_PAGE in layout.GENERATED  # generated, never copied as a source
 
 
 def test_the_seed_spread_has_a_row_per_controller_and_a_dot_per_seed():
@@ -95,9 +95,8 @@ def test_the_seed_spread_has_a_row_per_controller_and_a_dot_per_seed():
 
 
 def test_a_download_is_one_header_line_and_a_line_per_row_and_reads_back(tmp_path, monkeypatch):
-    from dkrc_lib.book import pipeline
 
-    monkeypatch.setenv(pipeline.BOOK_DIR_ENV, str(tmp_path))
+    monkeypatch.setenv(layout.BOOK_DIR_ENV, str(tmp_path))
     frame = pd.DataFrame({("success", "clean"): [0.25, 1.0], ("success", "noise"): [0.0, 0.5]},
                          index=pd.Index(["dkrc-mpc", "ddpg"], name="controller"))
     link = pages.download(frame, "07-noise")

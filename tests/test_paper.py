@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dkrc_lib import paper
-from dkrc_lib.book import pipeline
+from dkrc_lib.book import layout
 
 
 def test_paper_values_parse_with_their_precision():
@@ -38,7 +38,7 @@ def test_every_claim_names_its_chapter_by_file_stem():
         assert re.fullmatch(r"\d\d_[a-z0-9_]+", c["chapter"]), c["id"]
     # every chapter but the report is a claim's home, except chapter 4, which builds dkrc-mpc and
     # records the working model's verdicts on chapter 2's claims
-    tested = {c for c in pipeline.chapters() if c not in ("04_lifted_mpc", "99_report")}
+    tested = {c for c in layout.chapters() if c not in ("04_lifted_mpc", "99_report")}
     assert {c["chapter"] for c in paper.claims()} >= tested
 
 

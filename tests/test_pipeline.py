@@ -1,4 +1,5 @@
-"""The book's pipeline: chapters, their parameters, papermill runs and the strict build (dkrc_lib.book.pipeline)."""
+"""The book's pipeline: chapters and their parameters (dkrc_lib.book.layout), papermill runs
+(dkrc_lib.book.execute) and the strict build (dkrc_lib.book.build)."""
 
 import json
 import re
@@ -8,7 +9,7 @@ import textwrap
 import pytest
 
 from dkrc_lib import profiles
-from dkrc_lib.book import pipeline
+from dkrc_lib.book import build, execute, layout
 
 
 def test_profiles_are_defined_once_and_refuse_unknown_names():
@@ -24,46 +25,46 @@ def test_profiles_are_defined_once_and_refuse_unknown_names():
 
 
 def test_resolve_chapters_accepts_short_names_and_refuses_unknown():
-    stems = pipeline.chapters()
+    stems = layout.chapters()
     assert stems[0] == "01_euler_lagrange" and stems[-1] == "99_report" and stems == sorted(stems)
-    assert pipeline.resolve_chapters(["report", "euler_lagrange"]) == ["01_euler_lagrange", "99_report"]
-    assert pipeline.resolve_chapters([]) == stems
+    assert layout.resolve_chapters(["report", "euler_lagrange"]) == ["01_euler_lagrange", "99_report"]
+    assert layout.resolve_chapters([]) == stems
     with pytest.raises(ValueError, match="unknown chapter 'nope'; choose from 01_euler_lagrange"):
-        pipeline.resolve_chapters(["nope"])
+        layout.resolve_chapters(["nope"])
 
 
 def test_toc_lists_exactly_the_chapters():
     import yaml
 
-    toc = yaml.safe_load((pipeline.BOOK_DIR / "_toc.yml").read_text())
+    toc = yaml.safe_load((layout.BOOK_DIR / "_toc.yml").read_text())
     files = [c["file"] for c in toc["chapters"]]
-    assert files == [f"chapters/{c}" for c in pipeline.chapters()]
+    assert files == [f"chapters/{c}" for c in layout.chapters()]
 
 
 # -- the chapters' parameters -------------------------------------------------------------------------
 
-@pytest.mark.parametrize("stem", pipeline.chapters())
+@pytest.mark.parametrize("stem", layout.chapters())
 def test_every_chapter_declares_valid_parameters(stem):
-    params = pipeline.chapter_parameters(stem)
+    params = layout.chapter_parameters(stem)
     assert list(params)[:2] == ["profile", "seed"]
     assert params["seed"].kind == "int in [0, 4294967295]"
     for p in params.values():
         assert p.help, f"{stem}: parameter {p.name} has no comment saying what it is"
     # the defaults are of their kinds, and the quick profile is accepted
-    assert pipeline.plan_parameters([stem], "quick")[stem] == {"profile": "quick", "seed": 0}
+    assert layout.plan_parameters([stem], "quick")[stem] == {"profile": "quick", "seed": 0}
 
 
 def test_an_unknown_parameter_is_refused_naming_the_chapters_parameters():
     with pytest.raises(ValueError, match="chapter 01_euler_lagrange declares no parameter 'bogus'; its parameters "
                                          "are profile, seed, n_checks"):
-        pipeline.plan_parameters(["01_euler_lagrange"], "quick", extra={"bogus": 1})
+        layout.plan_parameters(["01_euler_lagrange"], "quick", extra={"bogus": 1})
     with pytest.raises(ValueError, match="chapter 99_report declares no parameter 'bogus'; its parameters are "
                                          "profile, seed"):
-        pipeline.plan_parameters(["99_report"], "quick", extra={"bogus": 1})
-    stems = pipeline.chapters()
+        layout.plan_parameters(["99_report"], "quick", extra={"bogus": 1})
+    stems = layout.chapters()
     with pytest.raises(ValueError, match=r"no chapter of 01_euler_lagrange, .* declares a parameter 'bogus'; their "
                                          r"parameters are profile, seed, n_checks, horizons"):
-        pipeline.plan_parameters(stems, "quick", extra={"bogus": 1})
+        layout.plan_parameters(stems, "quick", extra={"bogus": 1})
 
 
 @pytest.mark.parametrize("value, match", [
@@ -73,33 +74,33 @@ def test_an_unknown_parameter_is_refused_naming_the_chapters_parameters():
 ])
 def test_a_wrong_value_is_refused_naming_the_parameter(value, match):
     with pytest.raises(ValueError, match=match):
-        pipeline.plan_parameters(["01_euler_lagrange"], "quick", extra={"n_checks": value})
+        layout.plan_parameters(["01_euler_lagrange"], "quick", extra={"n_checks": value})
 
 
 def test_a_parameter_goes_to_the_chapters_that_declare_it():
-    stems = pipeline.resolve_chapters(["euler_lagrange", "dkrc_model", "lifted_mpc"])
-    plan = pipeline.plan_parameters(stems, "quick", seed=2, extra={"horizons": [1, 3]})
+    stems = layout.resolve_chapters(["euler_lagrange", "dkrc_model", "lifted_mpc"])
+    plan = layout.plan_parameters(stems, "quick", seed=2, extra={"horizons": [1, 3]})
     assert plan["01_euler_lagrange"] == {"profile": "quick", "seed": 2}
     assert plan["02_dkrc_model"]["horizons"] == plan["04_lifted_mpc"]["horizons"] == [1, 3]
-    assert pipeline.plan_parameters(["01_euler_lagrange"], "quick", extra={"n_checks": 5})["01_euler_lagrange"][
+    assert layout.plan_parameters(["01_euler_lagrange"], "quick", extra={"n_checks": 5})["01_euler_lagrange"][
         "n_checks"] == 5
 
 
 @pytest.mark.parametrize("name", ["profile", "seed"])
 def test_profile_and_seed_are_reserved(name):
     with pytest.raises(ValueError, match=f"set {name} with --{name}, not -p"):
-        pipeline.plan_parameters(["01_euler_lagrange"], "quick", extra={name: "quick"})
+        layout.plan_parameters(["01_euler_lagrange"], "quick", extra={name: "quick"})
 
 
 @pytest.mark.parametrize("seed", [-1, 1.5, "0", True])
 def test_bad_seed_is_refused(seed):
     with pytest.raises(ValueError, match=r"parameter seed must be an integer in \[0, 4294967295\]"):
-        pipeline.plan_parameters(["01_euler_lagrange"], "quick", seed=seed)
+        layout.plan_parameters(["01_euler_lagrange"], "quick", seed=seed)
 
 
 def test_unknown_profile_is_refused():
     with pytest.raises(ValueError, match="unknown profile 'fast'"):
-        pipeline.plan_parameters(["01_euler_lagrange"], "fast")
+        layout.plan_parameters(["01_euler_lagrange"], "fast")
 
 
 # -- running chapters, on a notebooks folder of our own ------------------------------------------------
@@ -146,7 +147,7 @@ TINY = _chapter('''
 def notebooks(tmp_path, monkeypatch):
     folder = tmp_path / "notebooks"
     folder.mkdir()
-    monkeypatch.setattr(pipeline, "NOTEBOOK_DIR", folder)
+    monkeypatch.setattr(layout, "NOTEBOOK_DIR", folder)
     return folder
 
 
@@ -169,18 +170,18 @@ def test_chapter_parameters_needs_one_parameters_cell_with_profile_and_seed(note
         ```
         '''))
     with pytest.raises(ValueError, match="chapter 01_none must have exactly one cell tagged 'parameters', has 0"):
-        pipeline.chapter_parameters("01_none")
+        layout.chapter_parameters("01_none")
     with pytest.raises(ValueError, match="chapter 02_noseed declares no 'seed' parameter"):
-        pipeline.chapter_parameters("noseed")
+        layout.chapter_parameters("noseed")
     with pytest.raises(ValueError, match=r"chapter 03_bad: parameter n must be an integer in \[1, inf\), got -1"):
-        pipeline.chapter_parameters("bad")
+        layout.chapter_parameters("bad")
 
 
 def test_a_failed_chapter_is_never_published(notebooks, tmp_path):
     (notebooks / "01_tiny.md").write_text(TINY)
     book = tmp_path / "book"
     # a good run publishes the page, with papermill's injected cell hidden
-    out = pipeline.run_chapter("01_tiny", {"profile": "quick", "seed": 3}, book)
+    out = execute.run_chapter("01_tiny", {"profile": "quick", "seed": 3}, book)
     assert out == book / "chapters" / "01_tiny.ipynb" and out.exists()
     cells = json.loads(out.read_text())["cells"]
     injected = [c for c in cells if "injected-parameters" in c["metadata"].get("tags", [])]
@@ -190,18 +191,18 @@ def test_a_failed_chapter_is_never_published(notebooks, tmp_path):
                       for c in cells for o in c.get("outputs", []))
     assert "ran with quick 3" in outputs
     # a failing run removes it and keeps the partial notebook apart
-    with pytest.raises(pipeline.ChapterFailed, match=r"(?s)chapter 01_tiny failed in cell \d+ .*RuntimeError: the "
+    with pytest.raises(execute.ChapterFailed, match=r"(?s)chapter 01_tiny failed in cell \d+ .*RuntimeError: the "
                                                      r"chapter broke.*_failed/01_tiny\.ipynb"):
-        pipeline.run_chapter("01_tiny", {"profile": "quick", "seed": 0, "fail": True}, book)
+        execute.run_chapter("01_tiny", {"profile": "quick", "seed": 0, "fail": True}, book)
     assert (book / "_failed" / "01_tiny.ipynb").exists()
     assert not (book / "chapters" / "01_tiny.ipynb").exists()
     with pytest.raises(FileNotFoundError, match=r"chapters not executed yet: 01_tiny; the last run of 01_tiny failed"):
-        pipeline.build_book(book)
+        build.build_book(book)
     # an unknown parameter is refused before any kernel starts
     with pytest.raises(ValueError, match="chapter 01_tiny has no parameter 'boom'; its parameters are profile, seed, fail"):
-        pipeline.run_chapter("01_tiny", {"boom": 1}, book)
+        execute.run_chapter("01_tiny", {"boom": 1}, book)
     with pytest.raises(ValueError, match="parameter fail must be True or False, got 'yes'"):
-        pipeline.run_chapter("01_tiny", {"fail": "yes"}, book)
+        execute.run_chapter("01_tiny", {"fail": "yes"}, book)
 
 
 RENDERING = TINY.replace('print("ran with", profile, seed)', "import pygame; pygame.init(); "
@@ -215,10 +216,10 @@ def test_a_chapters_kernel_prints_no_transport_warning_renders_off_screen_and_sk
     """The kernel's stderr is the build log's: no "Kernel is running over TCP without encryption"
     (the kernel talks over IPC sockets), no SDL probe for a display or a sound card. It is the
     book's kernel: nbformat's jsonschema builds no IRI parser there."""
-    for name in pipeline.KERNEL_ENV:
+    for name in execute.KERNEL_ENV:
         monkeypatch.delenv(name, raising=False)
     (notebooks / "01_tiny.md").write_text(RENDERING)
-    out = pipeline.run_chapter("01_tiny", {"profile": "quick", "seed": 0}, tmp_path / "book")
+    out = execute.run_chapter("01_tiny", {"profile": "quick", "seed": 0}, tmp_path / "book")
     assert "video offscreen" in out.read_text()
     assert "skipped ['rfc3987_syntax']" in out.read_text()
     err = capfd.readouterr().err
@@ -232,22 +233,22 @@ SLOW = TINY.replace('print("ran with", profile, seed)', "import time; time.sleep
 def test_a_run_not_on_a_terminal_logs_a_line_per_chapter_start_and_end_and_sparse_progress(
         notebooks, tmp_path, capfd, monkeypatch):
     (notebooks / "01_tiny.md").write_text(SLOW)
-    monkeypatch.setenv(pipeline.PROGRESS_ENV, "0.3")
+    monkeypatch.setenv(execute.PROGRESS_ENV, "0.3")
     lines = []
-    pipeline.run_chapters(["01_tiny"], "quick", tmp_path / "book", echo=lambda text, **_: lines.append(text))
+    execute.run_chapters(["01_tiny"], "quick", tmp_path / "book", echo=lambda text, **_: lines.append(text))
     assert lines[0] == "[1/1] 01_tiny (profile quick): no earlier run in this book: it trains and plays what it " \
                        "needs ..."
     assert re.fullmatch(r"\[1/1\] 01_tiny done in [\d.]+ s: 0 models trained, 0 reused; 0 evaluations played, "
                         r"0 reused", lines[1]), lines[1]
     progress = re.findall(r"  01_tiny: (\d+)/(\d+) cells done, 00:0\d in the chapter\n", capfd.readouterr().err)
     assert progress and all(int(done) <= int(total) for done, total in progress)  # the bar's own redraws: none
-    pipeline.run_chapters(["01_tiny"], "quick", tmp_path / "book", echo=lambda text, **_: lines.append(text),
+    execute.run_chapters(["01_tiny"], "quick", tmp_path / "book", echo=lambda text, **_: lines.append(text),
                           force=True)
     assert "its last run read 0 trained models (0 here to reuse) and 0 evaluations (0 here)" in lines[3]
     for bad in ("0", "soon", "inf"):
-        monkeypatch.setenv(pipeline.PROGRESS_ENV, bad)
+        monkeypatch.setenv(execute.PROGRESS_ENV, bad)
         with pytest.raises(ValueError, match="DKRC_PROGRESS_SECONDS must be a number of seconds above 0"):
-            pipeline.run_chapters(["01_tiny"], "quick", tmp_path / "book", force=True,
+            execute.run_chapters(["01_tiny"], "quick", tmp_path / "book", force=True,
                                   echo=lambda *a, **k: pytest.fail("a chapter started"))
 
 
@@ -271,20 +272,20 @@ def test_chapters_side_by_side_wait_for_those_they_build_on_and_a_failure_starts
     beside it runs to its end, the one that builds on it never starts, and the failure is raised."""
     for stem in ("01_first", "02_beside", "03_after_first"):
         (notebooks / f"{stem}.md").write_text(TIMED)
-    monkeypatch.setattr(pipeline, "BUILDS_ON", {"03_after_first": ("01_first",)})
+    monkeypatch.setattr(execute, "BUILDS_ON", {"03_after_first": ("01_first",)})
     book, lines = tmp_path / "book", []
-    pipeline.run_chapters(None, "quick", book, echo=lambda text, **_: lines.append(text), jobs=2)
+    execute.run_chapters(None, "quick", book, echo=lambda text, **_: lines.append(text), jobs=2)
     ran = {stem: _ran(book, stem) for stem in ("01_first", "02_beside", "03_after_first")}
     assert all(told == stem for stem, (told, _, _) in ran.items()), ran
     assert ran["02_beside"][1] < ran["01_first"][2] and ran["01_first"][1] < ran["02_beside"][2]  # side by side
     assert ran["03_after_first"][1] > ran["01_first"][2]
     assert "[2] 02_beside (profile quick) starts beside 01_first" in lines, lines
-    assert None not in pipeline.read_timings("quick", list(ran)).values()
+    assert None not in execute.read_timings("quick", list(ran)).values()
 
     (notebooks / "01_first.md").write_text(TIMED.replace("fail = False", "fail = True"))
     shutil.rmtree(book)
-    with pytest.raises(pipeline.ChapterFailed, match="01_first"):
-        pipeline.run_chapters(None, "quick", book, echo=lambda *a, **k: None, jobs=2, force=True)
+    with pytest.raises(execute.ChapterFailed, match="01_first"):
+        execute.run_chapters(None, "quick", book, echo=lambda *a, **k: None, jobs=2, force=True)
     assert not (book / "chapters" / "01_first.ipynb").exists()
     assert not (book / "chapters" / "03_after_first.ipynb").exists()
     assert (book / "chapters" / "02_beside.ipynb").exists()  # it had started: it ran to its end
@@ -296,11 +297,11 @@ DYING = TINY.replace('raise RuntimeError("the chapter broke")', "import os; os._
 def test_a_chapter_whose_kernel_died_is_not_published(notebooks, tmp_path):
     (notebooks / "01_tiny.md").write_text(DYING)
     book = tmp_path / "book"
-    pipeline.run_chapter("01_tiny", {"profile": "quick", "seed": 0}, book)
+    execute.run_chapter("01_tiny", {"profile": "quick", "seed": 0}, book)
     assert (book / "chapters" / "01_tiny.ipynb").exists()
     try:
-        pipeline.run_chapter("01_tiny", {"profile": "quick", "seed": 0, "fail": True}, book)
-    except pipeline.ChapterFailed:
+        execute.run_chapter("01_tiny", {"profile": "quick", "seed": 0, "fail": True}, book)
+    except execute.ChapterFailed:
         pass
     except Exception as err:  # the exception it raises today
         assert False, f"{type(err).__name__}: {err}"
@@ -311,7 +312,7 @@ def test_a_chapter_whose_kernel_died_is_not_published(notebooks, tmp_path):
 def test_build_refuses_missing_chapters(notebooks, tmp_path):
     (notebooks / "01_tiny.md").write_text(TINY)
     with pytest.raises(FileNotFoundError, match=r"chapters not executed yet: 01_tiny \(run `python -m dkrc_lib run`"):
-        pipeline.build_book(tmp_path / "book")
+        build.build_book(tmp_path / "book")
 
 
 def test_a_failing_strict_build_reports_its_warnings(notebooks, tmp_path):
@@ -320,8 +321,8 @@ def test_a_failing_strict_build_reports_its_warnings(notebooks, tmp_path):
     (book / "_config.yml").write_text('title: "t"\nonly_build_toc_files: true\nexecute:\n  execute_notebooks: "off"\n')
     (book / "_toc.yml").write_text("format: jb-book\nroot: intro\n")
     (book / "intro.md").write_text("# Intro\n\nSee {ref}`no-such-label`.\n")
-    with pytest.raises(pipeline.BuildFailed, match="the book did not build") as info:
-        pipeline.build_book(book, strict=True)
+    with pytest.raises(build.BuildFailed, match="the book did not build") as info:
+        build.build_book(book, strict=True)
     message = str(info.value)
     assert message.startswith("the book did not build (1 warnings or errors):")
     assert "intro.md:3: WARNING: undefined label: 'no-such-label'" in message
@@ -329,11 +330,11 @@ def test_a_failing_strict_build_reports_its_warnings(notebooks, tmp_path):
 
 
 def test_prepare_book_dir_copies_the_static_sources_only(tmp_path):
-    dest = pipeline.prepare_book_dir(tmp_path / "book")
-    assert (dest / "_config.yml").read_text() == (pipeline.BOOK_DIR / "_config.yml").read_text()
+    dest = layout.prepare_book_dir(tmp_path / "book")
+    assert (dest / "_config.yml").read_text() == (layout.BOOK_DIR / "_config.yml").read_text()
     assert (dest / "_toc.yml").exists() and (dest / "intro.md").exists()
     assert not (dest / "chapters").exists() and not (dest / "_build").exists()
-    assert pipeline.prepare_book_dir(pipeline.BOOK_DIR) == pipeline.BOOK_DIR  # the book itself is left alone
+    assert layout.prepare_book_dir(layout.BOOK_DIR) == layout.BOOK_DIR  # the book itself is left alone
 
 
 READER = _chapter('''
@@ -364,7 +365,7 @@ def test_a_chapter_runs_again_only_when_an_input_changed(notebooks, tmp_path, da
 
     def run(seed=0, **options):
         lines.clear()
-        return pipeline.run_chapters(["reader"], "quick", book, seed=seed, extra={"path": str(data)},
+        return execute.run_chapters(["reader"], "quick", book, seed=seed, extra={"path": str(data)},
                                      echo=lambda line, **_: lines.append(line), **options)
 
     assert list(run()) == ["01_reader"]  # a first run executes
@@ -393,8 +394,8 @@ def test_a_chapter_runs_again_only_when_an_input_changed(notebooks, tmp_path, da
     (book / "chapters" / "01_reader.ipynb").unlink()  # its page is gone
     assert list(run(seed=1)) == ["01_reader"]
     assert any(line.startswith("time per chapter: 01_reader") for line in lines)
-    assert pipeline.read_timings("quick", ["01_reader", "02_never"])["01_reader"] > 0
-    assert pipeline.read_timings("quick", ["02_never"]) == {"02_never": None}
+    assert execute.read_timings("quick", ["01_reader", "02_never"])["01_reader"] > 0
+    assert execute.read_timings("quick", ["02_never"]) == {"02_never": None}
 
 
 def test_reads_inside_a_sweep_task_folder_are_not_a_chapters_inputs(tmp_path, monkeypatch):
@@ -425,8 +426,8 @@ def test_the_read_log_lists_the_modules_a_chapter_imported_apart_from_its_files(
 
 def test_a_bad_engine_or_an_address_without_ray_is_refused_before_any_chapter(tmp_path):
     with pytest.raises(ValueError, match="unknown engine 'cluster'"):
-        pipeline.run_chapters(["01_euler_lagrange"], "quick", tmp_path / "book", engine="cluster")
+        execute.run_chapters(["01_euler_lagrange"], "quick", tmp_path / "book", engine="cluster")
     with pytest.raises(ValueError, match="--address needs --engine ray"):
-        pipeline.run_chapters(["01_euler_lagrange"], "quick", tmp_path / "book", engine="pool",
+        execute.run_chapters(["01_euler_lagrange"], "quick", tmp_path / "book", engine="pool",
                               address="127.0.0.1:1")
     assert not (tmp_path / "book").exists()

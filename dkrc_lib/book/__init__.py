@@ -1,1 +1,1 @@
-"""The book's machinery: parameters, inputs, the pipeline, the ledger, plots, animations, pages (see the README's table "The library" for what each module holds)."""
+"""The book's machinery: parameters, inputs, the chapters' layout, their execution, the status page, the build, the ledger, plots, animations, pages (see the README's table "The library" for what each module holds)."""

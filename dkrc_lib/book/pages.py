@@ -35,8 +35,8 @@ def ran_with_text(chapter: str, namespace: Mapping) -> str:
 
 def _declared(chapter: str) -> list[str]:
     """The names of the parameters ``chapter`` declares: from the pipeline's note to the kernel
-    (:data:`~dkrc_lib.book.pipeline.PARAMETERS_ENV`) when it names this chapter, else read from it."""
-    from .pipeline import PARAMETERS_ENV, chapter_parameters
+    (:data:`~dkrc_lib.book.layout.PARAMETERS_ENV`) when it names this chapter, else read from it."""
+    from .layout import PARAMETERS_ENV, chapter_parameters
 
     stem, _, names = os.environ.get(PARAMETERS_ENV, "").partition(":")
     if stem == chapter and names:
@@ -64,9 +64,9 @@ def ran_with(chapter: str, namespace: Mapping):
 
 def downloads_dir() -> Path:
     """The folder of the book's CSV files: ``<book>/_static/downloads``, in the book folder of
-    ``$DKRC_BOOK_DIR`` (:data:`~dkrc_lib.book.pipeline.BOOK_DIR_ENV`, set for a chapter's kernel
+    ``$DKRC_BOOK_DIR`` (:data:`~dkrc_lib.book.layout.BOOK_DIR_ENV`, set for a chapter's kernel
     by the pipeline) or the repository's ``book/``."""
-    from .pipeline import BOOK_DIR, BOOK_DIR_ENV, DOWNLOADS
+    from .layout import BOOK_DIR, BOOK_DIR_ENV, DOWNLOADS
 
     return Path(os.environ.get(BOOK_DIR_ENV) or BOOK_DIR) / DOWNLOADS
 
@@ -83,7 +83,7 @@ def download(frame: pd.DataFrame, name: str) -> str:
         If ``name`` is not a plain file name (lower-case letters, digits and dashes).
     """
     from ..artifacts import atomic_write_bytes
-    from .pipeline import DOWNLOADS
+    from .layout import DOWNLOADS
 
     if not isinstance(name, str) or not re.fullmatch(r"[a-z0-9][a-z0-9-]*", name):
         raise ValueError(f"a download's name is lower-case letters, digits and dashes, got {name!r}")

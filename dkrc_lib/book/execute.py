@@ -1,19 +1,14 @@
-"""The book's pipeline: MyST notebooks -> papermill-executed notebooks -> Jupyter Book.
+"""Executing the chapters: MyST notebooks -> papermill-executed notebooks in the book folder.
 
-Each chapter is a jupytext (MyST markdown) notebook in ``notebooks/`` with a cell
-tagged ``parameters`` (:mod:`.parameters` reads and checks it). :func:`run_chapters`
-checks every chapter name and parameter first, then converts each chapter with
-jupytext and executes it with papermill; only a chapter that ran to the end is
-published as ``<book>/chapters/<stem>.ipynb`` (with the injected cell hidden), with
-the fingerprint of its inputs (:mod:`.inputs`) in ``<book>/_stamps/<stem>.json``; a
-later :func:`run_chapters` skips a chapter whose inputs are unchanged; the stamp also
-says how the page was made (profile, seed, wall time, library version, git commit,
-date), which :func:`write_status_page` turns into the book's execution-status page
-before each build. While a chapter runs, papermill's bar shows which cell runs and
-for how long. A chapter that
-fails is kept as ``<book>/_failed/<stem>.ipynb`` and its page is removed, so
-:func:`build_book` refuses to build until it has run. The build is a
-strict Jupyter Book build whose warnings are reported as :class:`BuildFailed`.
+:func:`run_chapters` checks every chapter name and parameter first, then converts each chapter
+with jupytext and executes it with papermill; only a chapter that ran to the end is published as
+``<book>/chapters/<stem>.ipynb`` (with the injected cell hidden), with the fingerprint of its
+inputs (:mod:`.inputs`) in its stamp (:func:`~.layout.stamp_path`); a later :func:`run_chapters`
+skips a chapter whose inputs are unchanged. The stamp also says how the page was made (profile,
+seed, wall time, library version, git commit, date), which :func:`.status.write_status_page`
+turns into the book's execution-status page. While a chapter runs, papermill's bar shows which
+cell runs and for how long. A chapter that fails is kept as ``<book>/_failed/<stem>.ipynb`` and
+its page is removed, so :func:`.build.build_book` refuses to build until it has run.
 """
 
 from __future__ import annotations
@@ -23,7 +18,6 @@ import functools
 import json
 import logging
 import os
-import re
 import shutil
 import subprocess
 import sys
@@ -31,55 +25,29 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..artifacts import ArtifactError, atomic_write_bytes, read_json, write_json
+from ..artifacts import ArtifactError, read_json, write_json
 from ..config import check_choice, check_int
-from ..reads import READS_ENV, modules_of, reads_of
-from . import kernel
-from .inputs import fingerprint
-from .parameters import Parameter, check_parameters, read_parameters
 from ..paths import REPO_ROOT, artifacts_dir, results_dir
 from ..profiles import get_profile
+from ..reads import READS_ENV, modules_of, reads_of
+from . import kernel, layout
+from .inputs import fingerprint
+from .layout import (BOOK_DIR, BOOK_DIR_ENV, PARAMETERS_ENV, chapter_parameters, plan_parameters, prepare_book_dir,
+                     resolve_chapters, stamp_path, timing_path)
+from .parameters import check_parameters
 
 __all__ = [
-    "NOTEBOOK_DIR",
-    "BOOK_DIR",
+    "KERNEL_ENV",
+    "PROGRESS_ENV",
+    "BUILDS_ON",
     "ChapterFailed",
-    "BuildFailed",
-    "chapters",
-    "resolve_chapters",
-    "chapter_parameters",
-    "plan_parameters",
-    "prepare_book_dir",
+    "progress_seconds",
     "run_chapter",
     "is_up_to_date",
     "run_chapters",
     "read_timings",
     "run_record",
-    "write_status_page",
-    "build_book",
 ]
-
-NOTEBOOK_DIR = REPO_ROOT / "notebooks"
-BOOK_DIR = REPO_ROOT / "book"
-BOOK_DIR_ENV = "DKRC_BOOK_DIR"
-"""Environment variable naming the book folder a chapter's kernel runs for (set by
-:func:`run_chapter`; unset, :data:`BOOK_DIR`): its tables' CSV files go there."""
-PARAMETERS_ENV = "DKRC_CHAPTER_PARAMETERS"
-"""Environment variable with the chapter a kernel runs and the names of its parameters
-(``"03_dkrc_control:profile,seed"``), set by :func:`run_chapter`: the kernel's line "This page ran
-with ..." (:func:`dkrc_lib.book.pages.ran_with`) takes them from it instead of reading the chapter
-with jupytext, whose import (nbformat's jsonschema) costs seconds. Unset (a chapter opened in
-JupyterLab), the kernel reads the chapter."""
-DOWNLOADS = Path("_static") / "downloads"
-"""Where in the book folder the tables' CSV files go (:func:`dkrc_lib.book.pages.download`;
-Sphinx copies ``_static`` beside the pages)."""
-_GENERATED = {"_build", "chapters", "_failed", "_stamps", "status.md"}
-_BUILDING = ".building"
-"""Marker in ``<book>/_build`` while a build runs: found at the start of the next build, it means
-the last one was killed, and the next builds from scratch (Sphinx would load its half-written state)."""
-STATUS_PAGE = "status.md"
-"""The execution-status page, generated in the book folder by :func:`build_book` (never committed)."""
-
 
 KERNEL_ENV = {"SDL_VIDEODRIVER": "offscreen", "SDL_AUDIODRIVER": "dummy"}
 """What the chapters' kernels get unless the environment names its own: pygame (Gymnasium's
@@ -138,112 +106,6 @@ def _kernel_manager(socket_dir: str, env: dict[str, str]):
 
 class ChapterFailed(RuntimeError):
     """A chapter raised while papermill executed it."""
-
-
-class BuildFailed(RuntimeError):
-    """The strict Jupyter Book build reported warnings or errors."""
-
-
-def chapters() -> list[str]:
-    """The chapters, by file stem, in book order (their file names sort in that order)."""
-    return sorted(p.stem for p in NOTEBOOK_DIR.glob("*.md"))
-
-
-def resolve_chapters(names: list[str] | None) -> list[str]:
-    """Map chapter names (stems, or stems without their number) to stems, in book order.
-
-    Raises
-    ------
-    ValueError
-        If a name is not a chapter.
-    """
-    known = chapters()
-    if not names:
-        return known
-    short = {re.sub(r"^\d+_", "", stem): stem for stem in known}
-    picked = []
-    for name in names:
-        stem = name if name in known else short.get(name)
-        if stem is None:
-            raise ValueError(
-                f"unknown chapter {name!r}; choose from {', '.join(known)}"
-            )
-        picked.append(stem)
-    return [s for s in known if s in picked]
-
-
-def chapter_parameters(stem: str) -> dict[str, Parameter]:
-    """The parameters a chapter declares in its cell tagged ``parameters``.
-
-    Raises
-    ------
-    ValueError
-        If the chapter has no such cell, or the cell does not declare ``profile`` and ``seed``.
-    """
-    import jupytext
-
-    (stem,) = resolve_chapters([stem])
-    notebook = jupytext.read(NOTEBOOK_DIR / f"{stem}.md")
-    cells = [c for c in notebook.cells if "parameters" in c.metadata.get("tags", [])]
-    if len(cells) != 1:
-        raise ValueError(f"chapter {stem} must have exactly one cell tagged 'parameters', has {len(cells)}")
-    try:
-        params = read_parameters(cells[0].source)
-    except ValueError as err:
-        raise ValueError(f"chapter {stem}: {err}") from None
-    for required in ("profile", "seed"):
-        if required not in params:
-            raise ValueError(f"chapter {stem} declares no '{required}' parameter")
-    return params
-
-
-def plan_parameters(stems: list[str], profile: str, seed: int = 0, extra: dict | None = None) -> dict[str, dict]:
-    """The checked parameters of each chapter: ``{stem: {name: value}}``.
-
-    ``profile`` and ``seed`` go to every chapter; each ``extra`` parameter goes to the
-    chapters that declare it and must be declared by at least one of ``stems``.
-
-    Raises
-    ------
-    ValueError
-        For an unknown profile, a bad seed, an extra parameter no chapter declares
-        (naming the chapters' parameters), or a value of the wrong kind.
-    """
-    extra = dict(extra or {})
-    for reserved in ("profile", "seed"):
-        if reserved in extra:
-            raise ValueError(f"set {reserved} with --{reserved}, not -p")
-    declared = {stem: chapter_parameters(stem) for stem in stems}
-    for name in extra:
-        if not any(name in params for params in declared.values()):
-            if len(stems) == 1:
-                raise ValueError(f"chapter {stems[0]} declares no parameter {name!r}; its parameters are "
-                                 f"{', '.join(declared[stems[0]])}")
-            raise ValueError(f"no chapter of {', '.join(stems)} declares a parameter {name!r}; their parameters "
-                             f"are {', '.join(dict.fromkeys(n for params in declared.values() for n in params))}")
-    plan = {}
-    for stem, params in declared.items():
-        values = {"profile": profile, "seed": seed, **{k: v for k, v in extra.items() if k in params}}
-        plan[stem] = check_parameters(stem, params, values)
-    return plan
-
-
-def prepare_book_dir(dest: str | os.PathLike) -> Path:
-    """Copy the book's static sources (config, toc, pages) into ``dest`` for a build elsewhere."""
-    dest = Path(dest)
-    if dest.resolve() == BOOK_DIR.resolve():
-        return dest
-    dest.mkdir(parents=True, exist_ok=True)
-    for item in BOOK_DIR.iterdir():
-        if item.name in _GENERATED:
-            continue
-        target = dest / item.name
-        if item.is_dir():  # not another build's tables
-            shutil.copytree(item, target, dirs_exist_ok=True,
-                            ignore=shutil.ignore_patterns(DOWNLOADS.name) if item.name == "_static" else None)
-        else:
-            shutil.copy2(item, target)
-    return dest
 
 
 _RECORD_MODULES_TAG = "record-modules"
@@ -311,9 +173,9 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
     book_dir = Path(book_dir)
     output = book_dir / "chapters" / f"{stem}.ipynb"
     failed = book_dir / "_failed" / f"{stem}.ipynb"
-    stamp = _stamp_path(stem, book_dir)
+    stamp = stamp_path(stem, book_dir)
     stamp.unlink(missing_ok=True)
-    notebook = jupytext.read(NOTEBOOK_DIR / f"{stem}.md")
+    notebook = jupytext.read(layout.NOTEBOOK_DIR / f"{stem}.md")
     start = time.perf_counter()
     on_terminal = progress and sys.stderr.isatty()
     with tempfile.TemporaryDirectory() as tmp, open(os.devnull, "w") as hidden, \
@@ -356,7 +218,7 @@ def run_chapter(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_
         reads, modules = reads_of(reads_log), modules_of(reads_log)
     failed.unlink(missing_ok=True)
     write_json(stamp, {"chapter": stem,
-                       "inputs": fingerprint(NOTEBOOK_DIR / f"{stem}.md", parameters, reads, modules),
+                       "inputs": fingerprint(layout.NOTEBOOK_DIR / f"{stem}.md", parameters, reads, modules),
                        "run": run_record(parameters, time.perf_counter() - start)})
     return output
 
@@ -430,10 +292,6 @@ def run_record(parameters: dict, seconds: float) -> dict:
     }
 
 
-def _stamp_path(stem: str, book_dir: Path) -> Path:
-    return Path(book_dir) / "_stamps" / f"{stem}.json"
-
-
 def is_up_to_date(stem: str, parameters: dict, book_dir: str | os.PathLike = BOOK_DIR) -> bool:
     """Whether the chapter's published page was made from the inputs it would have now.
 
@@ -445,16 +303,12 @@ def is_up_to_date(stem: str, parameters: dict, book_dir: str | os.PathLike = BOO
     if not (book_dir / "chapters" / f"{stem}.ipynb").exists():
         return False
     try:
-        stamp = read_json(_stamp_path(stem, book_dir))
+        stamp = read_json(stamp_path(stem, book_dir))
         recorded = stamp["inputs"]
         reads, modules = list(recorded["reads"]), list(recorded["modules"])
     except (ArtifactError, KeyError, TypeError):
         return False
-    return fingerprint(NOTEBOOK_DIR / f"{stem}.md", parameters, reads, modules) == recorded
-
-
-def _timing_path(profile: str, stem: str) -> Path:
-    return results_dir(get_profile(profile).name) / "timings" / f"{stem}.json"
+    return fingerprint(layout.NOTEBOOK_DIR / f"{stem}.md", parameters, reads, modules) == recorded
 
 
 def read_timings(profile: str, stems: list[str]) -> dict[str, float | None]:
@@ -464,7 +318,7 @@ def read_timings(profile: str, stems: list[str]) -> dict[str, float | None]:
 
     out = {}
     for stem in stems:
-        path = _timing_path(profile, stem)
+        path = timing_path(profile, stem)
         record_read(path)
         try:
             out[stem] = float(read_json(path)["seconds"])
@@ -619,7 +473,7 @@ def _timed_run(stem: str, parameters: dict, profile: str, book_dir: Path, progre
     start = time.perf_counter()
     run_chapter(stem, parameters, book_dir, progress=progress)
     seconds = time.perf_counter() - start
-    write_json(_timing_path(profile, stem), {"chapter": stem, "seconds": round(seconds, 1)})
+    write_json(timing_path(profile, stem), {"chapter": stem, "seconds": round(seconds, 1)})
     return seconds
 
 
@@ -642,7 +496,7 @@ def _count(n: int, what: str) -> str:
 def _what_it_will_use(stem: str, book_dir: Path, now: dict) -> str:
     """What a chapter is about to train or reuse, going by what its last run here read."""
     try:
-        last = _read_work(read_json(_stamp_path(stem, book_dir))["inputs"]["reads"])
+        last = _read_work(read_json(stamp_path(stem, book_dir))["inputs"]["reads"])
     except (FileNotFoundError, ArtifactError, KeyError, TypeError):
         return "no earlier run in this book: it trains and plays what it needs"
     have = {kind: len(last[kind] & now[kind]) for kind in last}
@@ -652,125 +506,8 @@ def _what_it_will_use(stem: str, book_dir: Path, now: dict) -> str:
 
 def _what_it_did(stem: str, book_dir: Path, before: dict, after: dict) -> str:
     """What a chapter's run trained and played, and what it reused of what was there before."""
-    read = _read_work(read_json(_stamp_path(stem, book_dir))["inputs"]["reads"])
+    read = _read_work(read_json(stamp_path(stem, book_dir))["inputs"]["reads"])
     made = {kind: len(after[kind] - before[kind]) for kind in after}
     reused = {kind: len(read[kind] & before[kind]) for kind in read}
     return (f"{_count(made['models'], 'model')} trained, {reused['models']} reused; "
             f"{_count(made['evaluations'], 'evaluation')} played, {reused['evaluations']} reused")
-
-
-def write_status_page(book_dir: str | os.PathLike = BOOK_DIR) -> Path:
-    """Write the execution-status page (``<book>/status.md``) from the chapters' stamps:
-    for each chapter, how its published page was made. Returns the page."""
-    book_dir = Path(book_dir)
-    head = ["chapter", "profile", "seed", "other parameters", "wall time (s)", "engine", "dkrc_lib", "git commit",
-            "finished (UTC)"]
-    lines = [
-        "(status)=",
-        "# How each chapter ran",
-        "",
-        "Every chapter of this build was executed by papermill (`python -m dkrc_lib run`); this page is",
-        "written from the record each run leaves beside its page, just before the book is built. A chapter",
-        "whose inputs had not changed since its last run was not executed again: its row is that run's.",
-        "",
-        "| " + " | ".join(head) + " |",
-        "|" + "---|" * len(head),
-    ]
-    for stem in chapters():
-        try:
-            run = read_json(_stamp_path(stem, book_dir))["run"]
-        except (ArtifactError, KeyError, TypeError):
-            run = {}
-        others = {k: v for k, v in (run.get("parameters") or {}).items() if k not in ("profile", "seed")}
-        cells = [
-            f"{{doc}}`chapters/{stem}`",
-            run.get("profile", "unknown"),
-            run.get("seed", "unknown"),
-            ", ".join(f"`{k}={v}`" for k, v in others.items()) or "none",
-            f"{run['seconds']:.1f}" if isinstance(run.get("seconds"), (int, float)) else "unknown",
-            run.get("engine", "unknown"),
-            run.get("library_version", "unknown"),
-            f"`{run['commit']}`" if run.get("commit") else "unknown",
-            str(run.get("finished", "unknown")).replace("T", " ").replace("+00:00", "")[:16],
-        ]
-        lines.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
-    seconds = [read_json(_stamp_path(s, book_dir)).get("run", {}).get("seconds")
-               for s in chapters() if _stamp_path(s, book_dir).exists()]
-    total = sum(x for x in seconds if isinstance(x, (int, float)))
-    lines += ["", f"The chapters' wall times add up to {total:.0f} s ({total / 60:.1f} min). A commit marked * "
-              "had local changes to the library, the notebooks or the paper's values when the chapter ran.", ""]
-    paths = sorted({str(read_json(_stamp_path(s, book_dir)).get("run", {}).get("numerics", "not recorded"))
-                    for s in chapters() if _stamp_path(s, book_dir).exists()})
-    lines += ["The numeric libraries' code paths the chapters ran on (`dkrc_lib.numerics`; the README's "
-              "*The same numbers on any machine*):", ""] + [f"- `{p}`" for p in paths] + [""]
-    env = write_environment(book_dir)
-    lines += [f'The environment of this build (the processor, the numeric paths, every package of the lock and '
-              f'its version): <a href="{env.relative_to(book_dir).as_posix()}" download>environment.txt</a>.', ""]
-    page = book_dir / STATUS_PAGE
-    page.write_text("\n".join(lines), encoding="utf-8")
-    return page
-
-
-def write_environment(book_dir: str | os.PathLike = BOOK_DIR) -> Path:
-    """Write ``<book>/_static/downloads/environment.txt``: the processor, Python, the numeric
-    libraries' paths in this process (:func:`dkrc_lib.numerics.report`) and the lock's pinned
-    packages, for the status page to link. Returns the file."""
-    import platform
-
-    from .. import numerics
-
-    lock = REPO_ROOT / "environment.lock"
-    pins = [line for line in lock.read_text(encoding="utf-8").splitlines()
-            if line and not line.startswith((" ", "#"))] if lock.exists() else ["(no environment.lock)"]
-    text = [f"processor: {numerics._cpu_name()} ({platform.machine()}, {os.cpu_count()} cores)",
-            f"python: {platform.python_version()}",
-            *(f"numerics {k}: {v}" for k, v in numerics.report().items()),
-            "", "packages (environment.lock):", *pins, ""]
-    path = Path(book_dir) / DOWNLOADS / "environment.txt"
-    atomic_write_bytes(path, "\n".join(text).encode())
-    return path
-
-
-def build_book(book_dir: str | os.PathLike = BOOK_DIR, strict: bool = True) -> Path:
-    """Build the Jupyter Book (strict: any warning fails); returns the path of index.html.
-
-    A build that follows one that did not end (killed, or failed) starts from an empty ``_build``.
-
-    Raises
-    ------
-    FileNotFoundError
-        If a chapter has not been executed, or its last run failed.
-    BuildFailed
-        With the build's first warnings, if the build fails.
-    """
-    book_dir = Path(book_dir)
-    missing = [s for s in chapters() if not (book_dir / "chapters" / f"{s}.ipynb").exists()]
-    if missing:
-        failed = [s for s in missing if (book_dir / "_failed" / f"{s}.ipynb").exists()]
-        detail = f"; the last run of {', '.join(failed)} failed (see {book_dir / '_failed'})" if failed else ""
-        raise FileNotFoundError(
-            f"chapters not executed yet: {', '.join(missing)}{detail} (run `python -m dkrc_lib run` first)"
-        )
-    write_status_page(book_dir)
-    building = book_dir / "_build" / _BUILDING
-    if building.exists():  # the last build was killed: Sphinx's saved state may be half written
-        shutil.rmtree(book_dir / "_build")
-    building.parent.mkdir(parents=True, exist_ok=True)
-    building.write_text(f"{os.getpid()}\n")
-    exe = Path(sys.executable).with_name("jupyter-book")
-    cmd = [str(exe if exe.exists() else "jupyter-book"), "build", str(book_dir)]
-    if strict:
-        cmd += ["-W", "-n", "--keep-going"]
-    result = subprocess.run(cmd, capture_output=True, text=True)
-    sys.stdout.write(result.stdout[-2000:] if result.returncode == 0 else "")
-    if result.returncode != 0:
-        lines = re.sub(r"\x1b\[[0-9;]*m", "", result.stdout + "\n" + result.stderr).splitlines()
-        warnings = [ln for ln in lines if re.search(r"\b(WARNING|ERROR|CRITICAL)\b", ln)]
-        shown = "\n".join(warnings[:10]) or "\n".join(lines[-10:])
-        more = f"\n... and {len(warnings) - 10} more" if len(warnings) > 10 else ""
-        raise BuildFailed(f"the book did not build ({len(warnings)} warnings or errors):\n{shown}{more}")
-    index = book_dir / "_build" / "html" / "index.html"
-    if not index.exists():
-        raise BuildFailed(f"the build wrote no {index}")
-    building.unlink()
-    return index.resolve()
