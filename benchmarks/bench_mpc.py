@@ -6,7 +6,7 @@ For each MPC controller: the median and 95th-percentile time of one ``act`` call
 the share spent inside the QP solver (the solver's own solve time) against the
 controller's own work (lifting, linearising or local fits, condensing), and a game's
 wall time. ``dkrc-mpc`` plans by iterative LQR (its "solver" is the planner); its model is timed
-again with one QP per step (the real-time iteration, ``planner="rti"``). That QP and
+again with one QP per step (the real-time iteration, ``BilinearRTI``). That QP and
 ``dkrc-local-mpc``'s are timed twice: on the fast path (OSQP called directly) and in cvxpy
 (Clarabel), the reference formulation.
 """
@@ -35,8 +35,8 @@ dkrc-local-mpc's own QP is the OSQP one, timed above)."""
 
 def _one_qp(c, backend: str):
     """The same model planned with one QP per step, solved by ``backend``."""
-    if isinstance(c, policies.BilinearMPC):
-        return policies.BilinearMPC(c.model, c.horizon, c.cost, backend=backend, planner="rti")
+    if isinstance(c, policies.BilinearRTI):
+        return policies.BilinearRTI(c.model, c.horizon, c.cost, backend=backend)
     return policies.LocalMPC(c.local, c.horizon, c.cost, backend=backend)
 
 

@@ -81,16 +81,16 @@ def play(controller, system: str) -> list[list[float]]:
 def controllers(m: dict) -> dict:
     """The controllers whose actions are recorded, made with the control stack of the day."""
     from dkrc_lib.control import task
-    from dkrc_lib.control.policies import BilinearMPC, LiftedMPC, dkrc_mpc
+    from dkrc_lib.control.policies import BilinearRTI, LiftedMPC, dkrc_mpc
 
     return {
         "pendulum LiftedMPC": (LiftedMPC(m["pendulum-dkrc"]), "pendulum"),
         "pendulum LiftedMPC raw": (_raw(LiftedMPC(m["pendulum-dkrc"])), "pendulum"),
-        "pendulum BilinearMPC rti angle": (BilinearMPC(m["pendulum-bilinear"], planner="rti"), "pendulum"),
-        "pendulum BilinearMPC rti obs": (BilinearMPC(m["pendulum-bilinear"], cost="obs", planner="rti"), "pendulum"),
+        "pendulum BilinearRTI rti angle": (BilinearRTI(m["pendulum-bilinear"]), "pendulum"),
+        "pendulum BilinearRTI rti obs": (BilinearRTI(m["pendulum-bilinear"], cost="obs"), "pendulum"),
         "pendulum dkrc_mpc": (dkrc_mpc(m["pendulum-bilinear"]), "pendulum"),
         "lander LiftedMPC": (LiftedMPC(m["lander-dkrc"], task=task.LANDER), "lander"),
-        "lander BilinearMPC": (BilinearMPC(m["lander-flight"], task=task.LANDER_FLIGHT, planner="rti"), "lander"),
+        "lander BilinearRTI": (BilinearRTI(m["lander-flight"], task=task.LANDER_FLIGHT), "lander"),
     }
 
 

@@ -145,6 +145,15 @@ def test_step_times_measures_an_mpc_game_and_refuses_a_controller_without_mpc():
         analysis.step_times(registry.load("el-lqr", "quick", 0), 0.1, 0.0, steps=5)
 
 
+def test_step_times_reads_an_iterative_lqr_planners_own_time():
+    from dkrc_lib.control import local, policies
+
+    planner = policies.BilinearILQR(local.ExactPendulum(), horizon=5)
+    times = analysis.step_times(planner, 0.1, 0.0, steps=4)
+    assert len(planner.solver_seconds) == 4 and planner.solves == 4  # one plan per step, after a reset
+    assert 0 < times["solver ms (median)"] <= times["median ms/step"]
+
+
 def _rotation_block(a, b):
     """The real block of the pair a +- ib: [[a, b], [-b, a]]."""
     return np.array([[a, b], [-b, a]])

@@ -1,4 +1,4 @@
-"""The bilinear lifted model of dkrc-mpc (dkrc_lib.learn.bilinear) and its MPC (BilinearMPC)."""
+"""The bilinear lifted model of dkrc-mpc (dkrc_lib.learn.bilinear) and its MPC (BilinearRTI)."""
 
 import numpy as np
 import pytest
@@ -132,7 +132,7 @@ def test_training_on_another_systems_data():
 
 def test_bilinear_mpc_keeps_the_torque_within_its_limit_and_plans_in_the_lifted_space():
     model = _tiny_model()
-    policy = policies.BilinearMPC(model, horizon=10)
+    policy = policies.BilinearRTI(model, horizon=10)
     assert policy.planned_obs() is None
     tr = rollouts.rollout(policy, 2.5, 3.0, steps=40)
     assert np.all(np.abs(tr.u) <= envs.MAX_TORQUE)
@@ -151,8 +151,8 @@ def test_bilinear_mpc_keeps_the_torque_within_its_limit_and_plans_in_the_lifted_
 
 def test_bilinear_mpc_osqp_and_cvxpy_give_the_same_torques():
     model = _tiny_model()
-    fast = policies.BilinearMPC(model, horizon=8, backend="osqp")
-    ref = policies.BilinearMPC(model, horizon=8, backend="cvxpy")
+    fast = policies.BilinearRTI(model, horizon=8, backend="osqp")
+    ref = policies.BilinearRTI(model, horizon=8, backend="cvxpy")
     env = envs.make_pendulum()
     obs = envs.set_state(env, 2.8, -1.0)
     for _ in range(15):

@@ -6,7 +6,7 @@ import pytest
 import golden_controllers as golden
 from dkrc_lib.control import task
 from dkrc_lib.control.blocking import MoveBlockedMPC, block_maps, check_lengths
-from dkrc_lib.control.policies import BilinearMPC
+from dkrc_lib.control.policies import BilinearRTI
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,7 @@ def test_a_block_map_is_its_steps_composed_with_the_input_held():
 
 def test_blocks_of_one_step_plan_exactly_as_the_unblocked_mpc(flight_model):
     blocked = MoveBlockedMPC(flight_model, [1] * 30, task=task.LANDER_FLIGHT)
-    plain = BilinearMPC(flight_model, 30, "obs", task=task.LANDER_FLIGHT, planner="rti")
+    plain = BilinearRTI(flight_model, 30, "obs", task=task.LANDER_FLIGHT)
     assert golden.play(blocked, "lander") == golden.play(plain, "lander")
 
 

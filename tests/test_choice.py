@@ -91,7 +91,7 @@ def test_it_keeps_the_candidate_that_controls_when_the_others_do_not(tiny_profil
             return np.zeros(1)
 
     def known(model, horizon=None, estimator=None):
-        return policies.BilinearMPC(local.ExactPendulum(), planner="ilqr") if model.cfg.candidate else Hanging()
+        return policies.BilinearILQR(local.ExactPendulum()) if model.cfg.candidate else Hanging()
 
     monkeypatch.setattr(policies, "dkrc_mpc", known)
     made = choice.choose("bilinear", MAKE, "tiny", 3)

@@ -1,9 +1,10 @@
 """One control stack for both systems (dkrc_lib.control.task and the MPCs written against it).
 
 The golden actions were recorded from the two copies of the stack that this one replaced (the
-pendulum's ``LiftedMPC``/``BilinearMPC`` and the lander's ``LanderLiftedMPC``/``LanderBilinearMPC``)
-on fixed models and observations (``tests/golden_controllers.py``): the shared stack must act bit
-for bit as they did.
+pendulum's ``LiftedMPC``/``BilinearMPC`` and the lander's ``LanderLiftedMPC``/``LanderBilinearMPC``;
+the bilinear MPC since split into ``BilinearRTI`` and ``BilinearILQR``, one class per planner) on
+fixed models and observations (``tests/golden_controllers.py``): the shared stack must act bit for
+bit as they did.
 """
 
 import json
@@ -14,7 +15,7 @@ import pytest
 import golden_controllers as golden
 from dkrc_lib import envs
 from dkrc_lib.control import task
-from dkrc_lib.control.policies import BilinearMPC, LiftedMPC
+from dkrc_lib.control.policies import BilinearRTI, LiftedMPC
 
 
 @pytest.fixture(scope="module")
@@ -33,8 +34,8 @@ def test_the_golden_games_exercise_what_they_guard():
     # the raw reading differs from the projected one on the scaled observations
     assert gold["pendulum LiftedMPC"] != gold["pendulum LiftedMPC raw"]
     # the touchdown rule acts on the last observations (both legs down): without it, other actions
-    assert gold["lander BilinearMPC"][-4:] == [[-1.0, 0.0]] * 4
-    free = BilinearMPC(golden.models()["lander-flight"], task=task.LANDER_FLIGHT, override=False)
+    assert gold["lander BilinearRTI"][-4:] == [[-1.0, 0.0]] * 4
+    free = BilinearRTI(golden.models()["lander-flight"], task=task.LANDER_FLIGHT, override=False)
     assert golden.play(free, "lander")[-4:] != [[-1.0, 0.0]] * 4
     # the plans are not all at the bounds
     assert any(abs(a[0]) < 1.9 for a in gold["pendulum dkrc_mpc"])
@@ -66,9 +67,9 @@ def test_a_task_reads_its_coordinates_and_refuses_a_wrong_observation():
 def test_a_controller_refuses_a_model_or_cost_of_another_task():
     m = golden.models()
     with pytest.raises(ValueError, match="lander-flight.*7 coordinates and 2 inputs, got 3 and 1"):
-        BilinearMPC(m["pendulum-bilinear"], task=task.LANDER_FLIGHT)
+        BilinearRTI(m["pendulum-bilinear"], task=task.LANDER_FLIGHT)
     with pytest.raises(ValueError, match="cost"):
-        BilinearMPC(m["lander-flight"], task=task.LANDER_FLIGHT, cost="angle")
+        BilinearRTI(m["lander-flight"], task=task.LANDER_FLIGHT, cost="angle")
     with pytest.raises(ValueError, match="pendulum"):
         LiftedMPC(m["lander-dkrc"])
 

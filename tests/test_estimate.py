@@ -77,7 +77,7 @@ def test_bad_settings_are_refused():
 def test_the_filtered_mpc_plans_from_the_estimate_on_the_circle():
     model = ExactPendulum()
     kf = estimate.ModelKalman(model, process=1e-4, reading=[1e-4, 1e-4, 4.0], project=envs.unit_circle)
-    c = policies.BilinearMPC(model, planner="ilqr", estimator=kf)
+    c = policies.BilinearILQR(model, estimator=kf)
     c.reset()
     obs = envs.state_to_obs(2.0, 1.0)
     c.act(obs)

@@ -1,4 +1,4 @@
-"""Iterative LQR (dkrc_lib.control.ilqr) and the MPC that plans with it on a model (BilinearMPC)."""
+"""Iterative LQR (dkrc_lib.control.ilqr) and the MPC that plans with it on a model (BilinearILQR)."""
 
 import numpy as np
 import pytest
@@ -60,10 +60,10 @@ def test_bounds_are_kept_and_the_bounded_plan_is_the_qps():
 
 def test_on_the_exact_pendulum_it_reaches_the_plan_of_a_long_shooting_solve():
     model = local.ExactPendulum()
-    c = policies.BilinearMPC(model, horizon=30, planner="ilqr")
+    c = policies.BilinearILQR(model, horizon=30)
     z0 = model.lift_obs(envs.state_to_obs(0.2, 0.3))  # recoverable: gravity < torque
     guesses = [np.zeros((30, 1)), c.first_guesses(z0)[-1]]  # zero torque, the model's LQR
-    plans = [ilqr.ilqr(model, z0, u, c.trajectory_cost, c._stage, c.mpc.P, c.mpc.R, c.mpc.umax, model.C_z,
+    plans = [ilqr.ilqr(model, z0, u, c.trajectory_cost, c._stage, c.P, c.R, c.umax, model.C_z,
                        iterations=100, tol=1e-6) for u in guesses]
 
     def shooting(u):
@@ -78,15 +78,18 @@ def test_on_the_exact_pendulum_it_reaches_the_plan_of_a_long_shooting_solve():
 
 
 def test_bilinear_mpc_with_ilqr_swings_the_exact_pendulum_up_from_the_bottom():
-    c = policies.BilinearMPC(local.ExactPendulum(), planner="ilqr", directions=True)
+    c = policies.BilinearILQR(local.ExactPendulum(), directions=True)
     tr = rollouts.rollout(c, np.pi, 0.0)
     assert tr.success
     assert c.iterations_used[0] > 1 and max(c.iterations_used[1:]) <= 2 * c.iterations
 
 
-def test_bilinear_mpc_refuses_an_unknown_planner():
-    with pytest.raises(ValueError, match="planner"):
-        policies.BilinearMPC(local.ExactPendulum(), planner="newton")
+def test_iterative_lqr_refuses_a_cost_with_a_terminal_cost_of_its_own():
+    from dkrc_lib.control import task
+
+    model = type("Flight", (), {"d": 7, "m": 2, "n": 7, "n_samples": 0, "train_seconds": 0.0})()
+    with pytest.raises(ValueError, match="plan it with BilinearRTI"):
+        policies.BilinearILQR(model, cost="reward", task=task.LANDER_FLIGHT)
 
 
 def test_the_exact_pendulum_model_steps_as_the_environment():

@@ -95,20 +95,13 @@ def test_the_terminal_value_is_the_grid_at_its_points_and_its_gradient_is_the_va
         value.TerminalValue(grid, model.state_of, model.n, t=21)
 
 
-def test_the_planner_refuses_a_terminal_value_without_iterative_lqr():
-    grid = optimal.solve_dp(11, 11, n_actions=3, steps=2)
-    model = local.ExactPendulum()
-    with pytest.raises(ValueError, match="ilqr"):
-        policies.BilinearMPC(model, planner="rti", terminal_value=value.TerminalValue(grid, model.state_of, 3))
-
-
 def test_ending_the_plan_on_the_exact_value_plays_the_exact_pendulum_as_the_optimum_does():
     grid = optimal.solve_dp(121, 81, n_actions=21, steps=100)
     model = local.ExactPendulum()
     dp = optimal.DPController(grid, n_actions=81)
-    planned = policies.BilinearMPC(model, horizon=5, planner="ilqr", directions=True,
-                                   terminal_value=value.TerminalValue(grid, model.state_of, model.n))
-    plain = policies.BilinearMPC(model, horizon=5, planner="ilqr", directions=True)
+    planned = policies.BilinearILQR(model, horizon=5, directions=True,
+                                    terminal_value=value.TerminalValue(grid, model.state_of, model.n))
+    plain = policies.BilinearILQR(model, horizon=5, directions=True)
     returns = {name: rollouts.rollout(c, np.pi - 0.3, 0.0, steps=100).ret
                for name, c in (("dp", dp), ("value", planned), ("plain", plain))}
     assert returns["value"] >= returns["dp"] * 1.03  # returns are negative: within 3% of the optimum

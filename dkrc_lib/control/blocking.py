@@ -1,20 +1,20 @@
 """Move blocking: an MPC whose plan reaches further at the same number of decisions (chapter 8).
 
-:class:`MoveBlockedMPC` is :class:`~dkrc_lib.control.policies.BilinearMPC` with the real-time
+:class:`MoveBlockedMPC` is :class:`~dkrc_lib.control.policies.BilinearRTI` with the real-time
 iteration (one QP per step), except that its ``H`` planned inputs are each held for a number of
 steps (``lengths``): with ``lengths = [1] * 10 + [4] * 20`` its 30 inputs span 90 steps (1.8 s of
 the lander) instead of 30. The model stays the per-step bilinear model: it is linearised along the
 nominal inputs step by step, and each block's affine map ``z -> Phi z + Gamma u + c`` is the
 product of its steps' maps with the input held. The cost is charged at the end of every block (the
 stage cost of the block ends, the terminal weight at the plan's end), so the QP has the size of the
-unblocked one. ``lengths`` of all ones plans exactly as ``BilinearMPC`` does.
+unblocked one. ``lengths`` of all ones plans exactly as ``BilinearRTI`` does.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .policies import BilinearMPC
+from .policies import BilinearRTI
 from .task import PENDULUM, Task
 
 __all__ = ["MoveBlockedMPC", "block_maps", "check_lengths"]
@@ -59,8 +59,8 @@ def block_maps(As, Bs, cs, lengths) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return Phi, Gam, c
 
 
-class MoveBlockedMPC(BilinearMPC):
-    """:class:`~dkrc_lib.control.policies.BilinearMPC` (planner ``"rti"``, the task's quadratic cost
+class MoveBlockedMPC(BilinearRTI):
+    """:class:`~dkrc_lib.control.policies.BilinearRTI` (the task's quadratic cost
     ``"obs"``) with its inputs held in blocks of ``lengths`` steps (see the module's text).
 
     The next plan linearises along the previous one moved one *step* on (not one block): the
@@ -69,7 +69,7 @@ class MoveBlockedMPC(BilinearMPC):
 
     def __init__(self, model, lengths, task: Task = PENDULUM, override: bool = True, backend: str = "osqp"):
         self.lengths = check_lengths(lengths)
-        super().__init__(model, len(self.lengths), "obs", backend=backend, planner="rti", task=task,
+        super().__init__(model, len(self.lengths), "obs", backend=backend, task=task,
                          override=override)
         self._ends = np.concatenate([[0], np.cumsum(self.lengths)])  # the blocks' first steps, the end
         self.mpc.shifted_plan = self._moved_on  # the QP's warm start too

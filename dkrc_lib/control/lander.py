@@ -12,7 +12,7 @@ controller              acts by
 HeuristicLander         Gymnasium's own ``heuristic`` (a hand-tuned PD law), unchanged
 lander_faithful_mpc     the paper's DKRC: :class:`~dkrc_lib.control.policies.LiftedMPC` on the
                         lifted linear model z' = A z + B u in the paper's coding (task ``LANDER``)
-lander_dkrc_mpc         :class:`~dkrc_lib.control.policies.BilinearMPC` on a bilinear lifted model
+lander_dkrc_mpc         :class:`~dkrc_lib.control.policies.BilinearRTI` on a bilinear lifted model
                         of the flight, planned in engine powers; engines off on touchdown (task
                         ``LANDER_FLIGHT``)
 ======================  ===========================================================================
@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..envs import check_lander_obs
-from .policies import BilinearMPC, LiftedMPC
+from .policies import BilinearRTI, LiftedMPC
 from .policy import Policy
 from .task import LANDER, LANDER_FLIGHT
 
@@ -58,7 +58,7 @@ def lander_faithful_mpc(model, horizon: int | None = None) -> LiftedMPC:
     return LiftedMPC(model, horizon, task=LANDER)
 
 
-def lander_dkrc_mpc(model, horizon: int | None = None, override: bool = True, cost: str = "obs") -> BilinearMPC:
+def lander_dkrc_mpc(model, horizon: int | None = None, override: bool = True, cost: str = "obs") -> BilinearRTI:
     """``lander-dkrc-mpc`` (and ``lander-dkrc-linear-mpc``): MPC on a bilinear lifted model of the flight
     (:class:`~dkrc_lib.learn.bilinear.BilinearModel` on :func:`~dkrc_lib.envs.flight_obs`, inputs
     :func:`~dkrc_lib.envs.model_inputs`), one QP per step along the previous plan, engines off on
@@ -67,7 +67,7 @@ def lander_dkrc_mpc(model, horizon: int | None = None, override: bool = True, co
 
     The terminal weight is twice the stage weight: the constant coordinate of the lift makes the
     Riccati equation singular."""
-    return BilinearMPC(model, horizon, cost, task=LANDER_FLIGHT, planner="rti", override=override)
+    return BilinearRTI(model, horizon, cost, task=LANDER_FLIGHT, override=override)
 
 
 def heuristic_lander(profile=None, seed: int = 0) -> "HeuristicLander":

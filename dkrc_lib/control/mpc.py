@@ -48,10 +48,30 @@ import numpy as np
 from ..config import check_choice, check_int, check_positive
 from .lqr import dlqr
 
-__all__ = ["MPC", "BACKENDS"]
+__all__ = ["MPC", "BACKENDS", "terminal_weight"]
 
 BACKENDS = ("osqp", "cvxpy")
 """How the condensed QP is solved (see the module's documentation)."""
+
+
+def terminal_weight(A, B, Qz, R, terminal: str) -> tuple[np.ndarray, str]:
+    """The terminal weight P (n, n) of a plan on ``(A, B)`` with the stage weight ``Qz`` and the
+    input weights ``R`` (m,), and the kind given: ``"riccati"``, the discrete Riccati solution (the
+    LQR's value at the goal), which falls back to ``"double"`` (``2 Qz``, the authors' choice) when
+    it has no stabilising solution; ``"double"``; or ``"none"`` (zero)."""
+    check_choice("terminal", terminal, ("riccati", "double", "none"))
+    n = A.shape[0]
+    P = np.zeros((n, n))
+    if terminal == "riccati":
+        try:
+            _, P, _ = dlqr(A, B, Qz + 1e-8 * np.eye(n), np.diag(R))
+            if not np.all(np.isfinite(P)):
+                raise ValueError("non-finite Riccati solution")
+        except Exception:  # no stabilising solution: the authors' choice instead
+            terminal = "double"
+    if terminal == "double":
+        P = 2 * Qz
+    return P, terminal
 
 
 class _Sink:
@@ -122,18 +142,7 @@ class MPC:
         self.R, self.horizon = R, int(horizon)
         self.umax = np.broadcast_to(umax, (m,)).copy()
         self.Qz = Cz.T @ Q @ Cz
-        self.terminal = terminal
-        P = np.zeros((n, n))
-        if terminal == "riccati":
-            try:
-                _, P, _ = dlqr(A, B, self.Qz + 1e-8 * np.eye(n), np.diag(R))
-                if not np.all(np.isfinite(P)):
-                    raise ValueError("non-finite Riccati solution")
-            except Exception:  # no stabilising solution: the authors' choice instead
-                self.terminal = "double"
-        if self.terminal == "double":
-            P = 2 * self.Qz
-        self.P = P
+        self.P, self.terminal = terminal_weight(A, B, self.Qz, R, terminal)
         H, Hm = self.horizon, self.horizon * m
         self._bound = np.tile(self.umax, H)
         self._Rbig = np.diag(np.tile(R, H))

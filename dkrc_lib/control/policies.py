@@ -1,6 +1,6 @@
 """The model-based controllers as policies: ``reset()`` at a game's start, ``act(obs)``.
 
-The two lifted MPCs (``LiftedMPC``, ``BilinearMPC``) control either system: a task
+The lifted MPCs (``LiftedMPC``, ``BilinearRTI``, ``BilinearILQR``) control either system: a task
 (:mod:`dkrc_lib.control.task`) says what the model's coordinates, cost, bounds and actions are.
 The others are the pendulum's: ``obs`` is Gymnasium's observation ``[cos th, sin th, thdot]`` and
 ``act`` returns the torque as a float32 array of shape (1,), within [-2, 2] N m. Each policy also has
@@ -12,8 +12,8 @@ policy        acts by
 ============  ==========================================================================
 LiftedMPC     MPC on a DKRC model's global lifted model z' = A z + B u, cost on C_z z (either system)
 LiftedLQR     u = -K z(x) with K the LQR of the lifted model
-BilinearMPC   MPC on a bilinear lifted model: one QP along the previous plan, or iterative LQR
-              (either system)
+BilinearRTI   MPC on a bilinear lifted model: one QP along the previous plan (either system)
+BilinearILQR  MPC on a bilinear lifted model by iterative LQR on the model itself (either system)
 LocalMPC      MPC on local affine models refitted along the previous plan (LTV MPC)
 StateMPC      MPC on a fixed linear model of x - x* in observation coordinates
 AngleLQR      u = -K [theta, thetadot] with a gain from a model in (theta, thetadot)
@@ -33,19 +33,19 @@ from ..models.costs import OBS_Q, TORQUE_R, angle_stage_cost
 from .estimate import CANDIDATES, CHOSEN, ModelKalman
 from .ilqr import ilqr
 from .lqr import dlqr
-from .mpc import MPC
+from .mpc import MPC, terminal_weight
 from .policy import Policy, check_obs as _obs
 from .task import MPC_HORIZON, PENDULUM, Task
 
 __all__ = [
     "MPC_HORIZON",
-    "PLANNERS",
     "Policy",
     "paper_el_mpc",
     "el_lqr",
     "LiftedMPC",
     "LiftedLQR",
-    "BilinearMPC",
+    "BilinearRTI",
+    "BilinearILQR",
     "dkrc_mpc",
     "dkrc_mpc_kalman",
     "LocalMPC",
@@ -108,98 +108,185 @@ class LiftedLQR(Policy):
         return np.clip(u, -MAX_TORQUE, MAX_TORQUE).astype(np.float32)
 
 
-PLANNERS = ("rti", "ilqr")
-"""How :class:`BilinearMPC` plans: ``"rti"``, one convex QP along the previous plan per step (a real-time
-iteration); ``"ilqr"``, iterative LQR on the model until the plan stops changing
-(:func:`dkrc_lib.control.ilqr.ilqr`)."""
-
-
-class BilinearMPC(Policy):
-    """MPC on one global bilinear lifted model (:class:`~dkrc_lib.learn.bilinear.BilinearModel`).
-
-    ``planner = "rti"``: at each step the previous plan's inputs, shifted by one step (the last one
-    repeated), are rolled out with the model from z(x); the bilinear model linearised along that
-    rollout (:meth:`~dkrc_lib.learn.bilinear.BilinearModel.linearise_along`) is the time-varying
-    affine model of one convex QP (a real-time iteration). The first step of a game linearises
-    along zero inputs.
-
-    ``planner = "ilqr"``: the same cost minimised on the bilinear model itself by iterative LQR
-    (:func:`~dkrc_lib.control.ilqr.ilqr`), warm-started from the shifted plan, at most
-    ``iterations`` iterations per step (``first_iterations`` at a game's start) until no input moves
-    by more than ``tol``. With ``directions``, a game's first plan is made from several guesses
-    (:meth:`first_guesses`: full input one way then the other, zero, the model's LQR), each
-    iterated ``iterations`` times; the cheapest is refined and kept (the swing-up can go either way).
-
-    The model is never refitted. Any model with the bilinear model's interface can be planned on
-    (e.g. :class:`~dkrc_lib.control.local.ExactPendulum`, the true dynamics).
+class _BilinearPlanner(Policy):
+    """What the planners on one global bilinear lifted model
+    (:class:`~dkrc_lib.learn.bilinear.BilinearModel`) share: the task
+    (:mod:`~dkrc_lib.control.task`: the pendulum's by default, ``LANDER_FLIGHT`` for the lander, its
+    flight coordinates and engine powers), one of its stage costs (its first by default), the horizon
+    (the task's by default), the reading, an optional state estimator and the task's hand rule. Each
+    step reads the observation (through the estimator, if any), lifts it, plans (:meth:`_plan`, the
+    planner's own) and acts with the plan's first input, unless the hand rule applies. The model is
+    never refitted; any model with the bilinear model's interface can be planned on (e.g.
+    :class:`~dkrc_lib.control.local.ExactPendulum`, the true dynamics).
 
     Parameters
     ----------
-    task
-        The system (:mod:`~dkrc_lib.control.task`): the pendulum's by default, ``LANDER_FLIGHT`` for
-        the lander (its flight coordinates and engine powers).
     cost
-        One of the task's stage costs (its first by default). The pendulum's ``"angle"``: the
-        environment's angle cost made quadratic around the rollout
-        (:func:`~dkrc_lib.models.costs.angle_stage_cost`); ``"obs"``: the quadratic cost on
-        x - x* (the task's ``Q``). The terminal weight is the task's: the pendulum's is the LQR
-        value of the lifted model at the top.
+        The pendulum's ``"angle"``: the environment's angle cost made quadratic around the plan
+        (:func:`~dkrc_lib.models.costs.angle_stage_cost`); ``"obs"``: the quadratic cost on x - x*
+        (the task's ``Q``).
     override
         Apply the task's hand rule where it has one (the lander's engines cut on touchdown);
         ``False`` is its ablation.
     estimator
         A state estimator on the model (:class:`~dkrc_lib.control.estimate.ModelKalman`): the plan
         starts from z of its estimate instead of z of the reading alone; None (the default): no filter.
-    terminal_value
-        A value beyond the horizon (:class:`~dkrc_lib.control.value.TerminalValue`) as the terminal
-        cost instead of ``z^T P z`` (the planner ``"ilqr"`` only); None (the default): ``z^T P z``.
     """
 
-    def __init__(self, model, horizon: int | None = None, cost: str | None = None, backend: str = "osqp",
-                 planner: str = "rti", iterations: int = 3, first_iterations: int = 30, tol: float = 1e-3,
-                 directions: bool = False, task: Task = PENDULUM, override: bool = True, estimator=None,
-                 terminal_value=None):
+    def __init__(self, model, horizon: int | None, cost: str | None, task: Task, override: bool, estimator):
         self.cost = task.check_cost(cost)
-        self.planner = check_choice("planner", planner, PLANNERS)
-        if terminal_value is not None and self.planner != "ilqr":
-            raise ValueError("a terminal value needs the planner 'ilqr'")
-        self.terminal_value = terminal_value
-        if self.planner == "ilqr" and task.terminal_cost(task.goal, self.cost) is not None:
-            raise ValueError(f"the cost {self.cost!r} needs the planner 'rti' (iLQR takes a quadratic terminal weight)")
-        task.check_model(model, "BilinearMPC")
+        task.check_model(model, type(self).__name__)
         self.model, self.task = model, task
         self.horizon = check_int("horizon", task.horizon if horizon is None else horizon)
-        self.iterations = check_int("iterations", iterations)
-        self.first_iterations = check_int("first_iterations", first_iterations)
-        self.tol = check_positive("tol", tol)
-        self.directions = bool(directions)
         self.override = bool(override)
         self.estimator = estimator
-        self.mpc = MPC(model.A, model.B, model.C_z, task.Q, task.R, self.horizon, umax=task.umax,
-                       terminal=task.terminal, backend=backend)
-        try:  # the model's LQR at the goal: a first plan that holds the goal where it can
-            self._K = dlqr(model.A, model.B, self.mpc.Qz + 1e-8 * np.eye(model.n), np.diag(self.mpc.R))[0]
-        except Exception:  # no stabilising solution: no such first plan
-            self._K = None
         self.train_samples, self.train_seconds = model.n_samples, model.train_seconds
-        self._step = model.step
-        if getattr(model, "N", None) is not None and model.m == 1:  # the bilinear step of one input
-            A, b, N = model.A, model.B[:, 0], model.N[0]
-            self._step = lambda z, u: A @ z + u[0] * (N @ z + b)
-        self.reset()
 
     def reset(self):
-        self.mpc.reset()
+        self._reset_plan()
         self._z0 = self._u = None
         self.iterations_used: list[int] = []
         if self.estimator is not None:
             self.estimator.reset()
 
+    def _reset_plan(self) -> None:
+        raise NotImplementedError
+
+    def shifted_plan(self) -> np.ndarray | None:
+        raise NotImplementedError
+
+    def nominal_inputs(self) -> np.ndarray:
+        """The inputs (H, m) the next plan starts from: the previous plan shifted, or zeros."""
+        shifted = self.shifted_plan()
+        return np.zeros((self.horizon, self.model.m)) if shifted is None else shifted
+
+    def _stage(self, z) -> tuple[np.ndarray, np.ndarray]:
+        return self.task.stage(self.model.state_of(z), self.cost)
+
+    def act(self, obs):
+        x = self.task.read(obs, self.reading)
+        if self.estimator is not None:
+            x = self.estimator.update(x, self._u)
+        z0 = self._z0 = self.model.lift_obs(x)
+        u = self._u = self._plan(z0)
+        held = self.task.override(obs) if self.override else None
+        return self.task.action(u) if held is None else held
+
+    def _plan(self, z0) -> np.ndarray:
+        raise NotImplementedError
+
+    def planned_z(self) -> np.ndarray | None:
+        """The bilinear model's prediction under the planned inputs ((H+1, n))."""
+        if self.plan_z is None:
+            return None
+        return self.model.rollout(self._z0, self.plan_u)
+
+    def planned_obs(self) -> np.ndarray | None:
+        """The current plan in the coordinates it is drawn in ((H+1, shown)), read off the lifted states."""
+        z = self.planned_z()
+        return None if z is None else self.task.shown_coordinates(self.model.state_of(z))
+
+
+class BilinearRTI(_BilinearPlanner):
+    """MPC on a bilinear lifted model by one convex QP per step (a real-time iteration): the previous
+    plan's inputs, shifted by one step (the last one repeated), are rolled out with the model from
+    z(x); the bilinear model linearised along that rollout
+    (:meth:`~dkrc_lib.learn.bilinear.BilinearModel.linearise_along`) is the time-varying affine
+    model of the QP (:meth:`~dkrc_lib.control.mpc.MPC.solve_ltv`), whose terminal weight is the
+    task's (the pendulum's: the LQR value of the lifted model at the top) or its terminal cost (the
+    lander's reward). The first step of a game linearises along zero inputs. The parameters are
+    :class:`_BilinearPlanner`'s and ``backend`` (:data:`~dkrc_lib.control.mpc.BACKENDS`).
+    """
+
+    def __init__(self, model, horizon: int | None = None, cost: str | None = None, backend: str = "osqp",
+                 task: Task = PENDULUM, override: bool = True, estimator=None):
+        super().__init__(model, horizon, cost, task, override, estimator)
+        self.mpc = MPC(model.A, model.B, model.C_z, task.Q, task.R, self.horizon, umax=task.umax,
+                       terminal=task.terminal, backend=backend)
+        self.reset()
+
+    def _reset_plan(self) -> None:
+        self.mpc.reset()
+
+    @property
+    def plan_u(self) -> np.ndarray | None:
+        return self.mpc.plan_u
+
+    @property
+    def plan_z(self) -> np.ndarray | None:
+        return self.mpc.plan_z
+
+    def shifted_plan(self) -> np.ndarray | None:
+        return self.mpc.shifted_plan()
+
+    def _plan(self, z0) -> np.ndarray:
+        """The first input of one QP along the shifted plan."""
+        z_bar, As, Bs, cs = self.model.linearise_along(z0, self.nominal_inputs())
+        stage = None if self.cost == "obs" else self._stage(z_bar)
+        terminal = self.task.terminal_cost(self.model.state_of(z_bar[-1]), self.cost)
+        slope = self.task.input_slope(self.cost)
+        self.iterations_used.append(1)
+        return self.mpc.solve_ltv(z0, As, Bs, cs, stage, terminal,
+                                  None if slope is None else np.tile(slope, (self.horizon, 1)))
+
+
+class BilinearILQR(_BilinearPlanner):
+    """MPC on a bilinear lifted model by iterative LQR (:func:`~dkrc_lib.control.ilqr.ilqr`) on the
+    model itself: the task's stage cost, the input cost and a terminal cost, warm-started from the
+    shifted plan, at most ``iterations`` iterations per step (``first_iterations`` at a game's start)
+    until no input moves by more than ``tol``. With ``directions``, a game's first plan is made from
+    several guesses (:meth:`first_guesses`: full input one way then the other, zero, the model's
+    LQR), each iterated ``iterations`` times; the cheapest is refined and kept (the swing-up can go
+    either way). The terminal cost is ``z^T P z`` with the task's terminal weight
+    (:func:`~dkrc_lib.control.mpc.terminal_weight`), or ``terminal_value``'s, a value beyond the
+    horizon (:class:`~dkrc_lib.control.value.TerminalValue`). The other parameters are
+    :class:`_BilinearPlanner`'s.
+    """
+
+    def __init__(self, model, horizon: int | None = None, cost: str | None = None, iterations: int = 3,
+                 first_iterations: int = 30, tol: float = 1e-3, directions: bool = False, task: Task = PENDULUM,
+                 override: bool = True, estimator=None, terminal_value=None):
+        super().__init__(model, horizon, cost, task, override, estimator)
+        if task.terminal_cost(task.goal, self.cost) is not None:
+            raise ValueError(f"the cost {self.cost!r} needs a terminal cost iterative LQR does not take: "
+                             "plan it with BilinearRTI")
+        self.iterations = check_int("iterations", iterations)
+        self.first_iterations = check_int("first_iterations", first_iterations)
+        self.tol = check_positive("tol", tol)
+        self.directions = bool(directions)
+        self.terminal_value = terminal_value
+        A, B, Cz, Q = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (model.A, model.B, model.C_z, task.Q))
+        m = B.shape[1]
+        self.R = np.broadcast_to(np.asarray(task.R, dtype=float).reshape(-1), (m,)).copy()
+        self.umax = np.broadcast_to(np.asarray(task.umax, dtype=float).reshape(-1), (m,)).copy()
+        self.Qz = Cz.T @ Q @ Cz
+        self.P, _ = terminal_weight(A, B, self.Qz, self.R, task.terminal)
+        try:  # the model's LQR at the goal: a first plan that holds the goal where it can
+            self._K = dlqr(model.A, model.B, self.Qz + 1e-8 * np.eye(model.n), np.diag(self.R))[0]
+        except Exception:  # no stabilising solution: no such first plan
+            self._K = None
+        self._step = model.step
+        if getattr(model, "N", None) is not None and model.m == 1:  # the bilinear step of one input
+            A1, b, N = model.A, model.B[:, 0], model.N[0]
+            self._step = lambda z, u: A1 @ z + u[0] * (N @ z + b)
+        self.reset()
+
+    def _reset_plan(self) -> None:
+        self.plan_u: np.ndarray | None = None
+        self.plan_z: np.ndarray | None = None
+        self.solves = 0
+        self.solver_seconds: list[float] = []
+
+    def shifted_plan(self) -> np.ndarray | None:
+        """The previous plan's inputs (H, m) moved one step on, the last one repeated (None before
+        the first plan)."""
+        return None if self.plan_u is None else np.vstack([self.plan_u[1:], self.plan_u[-1:]])
+
     def first_guesses(self, z0) -> list[np.ndarray]:
         """The inputs a game's first plan also starts from (with ``directions``): full input one way
         for ``j`` steps and the other way after, for both signs and ``j`` = 0, H/6, 2H/6 ... (the
         swing-up can go either way, with a pump or without), and the model's LQR rolled out."""
-        H, umax = self.horizon, self.mpc.umax
+        H, umax = self.horizon, self.umax
         out = []
         for j in range(0, H, max(1, H // 6)):
             for sign in (1.0, -1.0):
@@ -212,53 +299,26 @@ class BilinearMPC(Policy):
 
     def _lqr_inputs(self, z0) -> np.ndarray:
         """The inputs (H, m) of the model's LQR, ``clip(-K z)``, rolled out on the model from z0."""
-        umax, z, us = self.mpc.umax, np.asarray(z0, float), np.empty((self.horizon, self.mpc.m))
+        umax, z, us = self.umax, np.asarray(z0, float), np.empty((self.horizon, self.model.m))
         for t in range(self.horizon):
             us[t] = np.clip(-self._K @ z, -umax, umax)
             z = self._step(z, us[t])
         return us
-
-    def nominal_inputs(self) -> np.ndarray:
-        """The inputs (H, m) the next plan starts from: the previous plan shifted, or zeros."""
-        shifted = self.mpc.shifted_plan()
-        return np.zeros((self.horizon, self.mpc.m)) if shifted is None else shifted
-
-    def _stage(self, z) -> tuple[np.ndarray, np.ndarray]:
-        return self.task.stage(self.model.state_of(z), self.cost)
 
     def trajectory_cost(self, z, us) -> float:
         """The cost the planner minimises, of states z (H+1, n) and inputs us (H, m): the task's stage
         cost of steps 1..H-1, the terminal value (``z_H^T P z_H``, or :attr:`terminal_value`'s) and
         the input cost."""
         stage = self.task.stage_cost(self.model.state_of(z[1:self.horizon]), self.cost)
-        end = float(z[-1] @ self.mpc.P @ z[-1]) if self.terminal_value is None else self.terminal_value.value(z[-1])
-        return stage + end + float(np.sum(self.mpc.R * us**2))
-
-    def act(self, obs):
-        x = self.task.read(obs, self.reading)
-        if self.estimator is not None:
-            x = self.estimator.update(x, self._u)
-        z0 = self._z0 = self.model.lift_obs(x)
-        u = self._u = self._plan(z0)
-        held = self.task.override(obs) if self.override else None
-        return self.task.action(u) if held is None else held
+        end = float(z[-1] @ self.P @ z[-1]) if self.terminal_value is None else self.terminal_value.value(z[-1])
+        return stage + end + float(np.sum(self.R * us**2))
 
     def _plan(self, z0) -> np.ndarray:
-        """The first input of the plan from z0."""
-        if self.planner == "rti":
-            z_bar, As, Bs, cs = self.model.linearise_along(z0, self.nominal_inputs())
-            stage = None
-            if self.cost != "obs":
-                stage = self._stage(z_bar)
-            terminal = self.task.terminal_cost(self.model.state_of(z_bar[-1]), self.cost)
-            slope = self.task.input_slope(self.cost)
-            self.iterations_used.append(1)
-            return self.mpc.solve_ltv(z0, As, Bs, cs, stage, terminal,
-                                      None if slope is None else np.tile(slope, (self.horizon, 1)))
-        first, started = self.mpc.plan_u is None, time.perf_counter()
-        plan = partial(ilqr, self.model, z0, cost=self.trajectory_cost, stage=self._stage, P=self.mpc.P,
-                       R=self.mpc.R, umax=self.mpc.umax, C=self.model.C_z, tol=self.tol,
-                       terminal=self.terminal_value)
+        """The first input of the plan iterated from the shifted one (from every guess, at a game's
+        start with ``directions``)."""
+        first, started = self.plan_u is None, time.perf_counter()
+        plan = partial(ilqr, self.model, z0, cost=self.trajectory_cost, stage=self._stage, P=self.P,
+                       R=self.R, umax=self.umax, C=self.model.C_z, tol=self.tol, terminal=self.terminal_value)
         if first and self.directions:  # a few iterations from every guess, then the cheapest refined
             tried = [plan(u0, iterations=self.iterations)
                      for u0 in [self.nominal_inputs(), *self.first_guesses(z0)]]
@@ -269,32 +329,20 @@ class BilinearMPC(Policy):
         else:
             best = plan(self.nominal_inputs(), iterations=self.first_iterations if first else self.iterations)
             self.iterations_used.append(best.iterations)
-        self.mpc.plan_u, self.mpc.plan_z = best.u, best.z
-        self.mpc.solves += 1
-        self.mpc.solver_seconds.append(time.perf_counter() - started)  # the planner's own time
+        self.plan_u, self.plan_z = best.u, best.z
+        self.solves += 1
+        self.solver_seconds.append(time.perf_counter() - started)  # the planner's own time
         return best.u[0]
 
-    def planned_z(self) -> np.ndarray | None:
-        """The bilinear model's prediction under the planned inputs ((H+1, n)); the QP planned
-        with its linearisation, which agrees to first order."""
-        if self.mpc.plan_z is None:
-            return None
-        return self.model.rollout(self._z0, self.mpc.plan_u)
 
-    def planned_obs(self) -> np.ndarray | None:
-        """The current plan in the coordinates it is drawn in ((H+1, shown)), read off the lifted states."""
-        z = self.planned_z()
-        return None if z is None else self.task.shown_coordinates(self.model.state_of(z))
-
-
-def dkrc_mpc(model, horizon: int | None = None, estimator=None) -> BilinearMPC:
+def dkrc_mpc(model, horizon: int | None = None, estimator=None) -> "BilinearILQR":
     """``dkrc-mpc`` (and ``dkrc-linear-mpc``): MPC on the lifted model by iterative LQR, from both
     directions at a game's start (chosen on the development games, chapter 4); with ``estimator``,
-    planned from its estimate (:class:`BilinearMPC`)."""
-    return BilinearMPC(model, horizon, planner="ilqr", directions=True, estimator=estimator)
+    planned from its estimate (:class:`BilinearRTI`)."""
+    return BilinearILQR(model, horizon, directions=True, estimator=estimator)
 
 
-def dkrc_mpc_kalman(model, horizon: int | None = None, variances: dict | None = None) -> BilinearMPC:
+def dkrc_mpc_kalman(model, horizon: int | None = None, variances: dict | None = None) -> "BilinearILQR":
     """``dkrc-mpc-kalman``: ``dkrc-mpc`` planning from the estimate of an extended Kalman filter on its
     learned model (:class:`~dkrc_lib.control.estimate.ModelKalman`), put back on the unit circle
     after each reading; ``variances`` (``process``, ``reading``) are those of

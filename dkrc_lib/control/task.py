@@ -3,7 +3,7 @@
 One :class:`Task` per system and coding holds the map from an observation to the learned model's
 coordinates, the goal, the stage cost, the input bounds and the map from planned inputs to actions,
 with the sizes read from the environment's spaces. The MPCs of :mod:`dkrc_lib.control.policies`
-(``LiftedMPC``, ``BilinearMPC``) are written once against it, for both systems:
+(``LiftedMPC``, ``BilinearRTI``) are written once against it, for both systems:
 
 ===================  ==========================================================================
 task                 what the model sees and plans

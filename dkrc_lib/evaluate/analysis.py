@@ -298,8 +298,9 @@ def step_times(controller, theta0: float, thetadot0: float, steps: int = 200) ->
     Parameters
     ----------
     controller
-        A policy with an ``mpc`` attribute (:class:`~dkrc_lib.control.mpc.MPC`), whose
-        ``solver_seconds`` records the QP solver's own time of every solve.
+        A policy that records its planner's own time of every plan in ``solver_seconds``
+        (:class:`~dkrc_lib.control.policies.BilinearILQR`), or whose ``mpc``
+        (:class:`~dkrc_lib.control.mpc.MPC`) records its QP solver's.
     theta0, thetadot0
         The game's exact initial state.
     steps
@@ -318,14 +319,17 @@ def step_times(controller, theta0: float, thetadot0: float, steps: int = 200) ->
     TypeError
         If the controller has no MPC.
     """
-    mpc = getattr(controller, "mpc", None)
-    if mpc is None or not hasattr(mpc, "solver_seconds"):
+    def solver_seconds():  # the planner's own record, or its QP's (read after the game: reset renews it)
+        own = getattr(controller, "solver_seconds", None)
+        return own if own is not None else getattr(getattr(controller, "mpc", None), "solver_seconds", None)
+
+    if solver_seconds() is None:
         raise TypeError(f"{type(controller).__name__} has no MPC whose solver time could be measured")
     controller.reset()
     start = time.perf_counter()
     traj = rollout(controller, theta0, thetadot0, steps=steps)
     wall = time.perf_counter() - start
-    solver = np.asarray(mpc.solver_seconds, dtype=float) * 1e3
+    solver = np.asarray(solver_seconds(), dtype=float) * 1e3
     total = traj.act_seconds * 1e3
     return {"median ms/step": float(np.median(total)), "p95 ms/step": float(np.percentile(total, 95)),
             "solver ms (median)": float(np.median(solver)),

@@ -21,7 +21,7 @@ transitions, recomputed differentiably at every gradient step, and the lift is t
 that this fitted model predicts well over ``pred_steps`` steps (a multi-step loss, rolled out
 in the lifted space from the lift of each window's first observation), keeping the lift that
 predicted the held-out episodes best (early stopping). Nothing is refitted at
-run time: :class:`~dkrc_lib.control.policies.BilinearMPC` plans with the final ``A, B, N``.
+run time: :class:`~dkrc_lib.control.policies.BilinearRTI` plans with the final ``A, B, N``.
 """
 
 from __future__ import annotations
