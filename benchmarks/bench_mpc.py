@@ -36,8 +36,8 @@ dkrc-local-mpc's own QP is the OSQP one, timed above)."""
 def _one_qp(c, backend: str):
     """The same model planned with one QP per step, solved by ``backend``."""
     if isinstance(c, policies.BilinearRTI):
-        return policies.BilinearRTI(c.model, c.horizon, c.cost, backend=backend)
-    return policies.LocalMPC(c.local, c.horizon, c.cost, backend=backend)
+        return policies.BilinearRTI(c.model, c.horizon, c.cost.name, backend=backend)
+    return policies.LocalMPC(c.local, c.horizon, c.cost.name, backend=backend)
 
 
 def bench(name: str, profile: str, games: int, backend: str | None = None) -> dict:

@@ -77,8 +77,31 @@ def test_a_controller_refuses_a_model_or_cost_of_another_task():
 def test_the_stage_costs_are_the_tasks():
     x = envs.state_to_obs(np.array([0.0, 0.5, -2.0]), np.array([0.0, 1.0, 3.0]))
     exact = float(np.sum(np.array([0.0, 0.5, -2.0]) ** 2 + 0.1 * np.array([0.0, 1.0, 3.0]) ** 2))
-    assert task.PENDULUM.stage_cost(x, "angle") == pytest.approx(exact)
+    assert task.PENDULUM.cost("angle").value(x) == pytest.approx(exact)
     e = x - envs.GOAL_OBS
-    assert task.PENDULUM.stage_cost(x, "obs") == pytest.approx(float(np.sum(e @ task.PENDULUM.Q * e)))
-    Ws, qs = task.LANDER_FLIGHT.stage(np.zeros((4, 7)), "obs")
+    assert task.PENDULUM.cost("obs").value(x) == pytest.approx(float(np.sum(e @ task.PENDULUM.Q * e)))
+    Ws, qs = task.LANDER_FLIGHT.cost("obs").quadratic(np.zeros((4, 7)))
     assert Ws.shape == (4, 7, 7) and not qs.any() and Ws[0, 6, 6] == 0.0  # the constant costs nothing
+    assert task.PENDULUM.cost().name == "angle" and task.LANDER_FLIGHT.cost("reward").terminal(np.zeros(7)) is not None
+    with pytest.raises(ValueError, match="cost"):
+        task.PENDULUM.cost("reward")  # the lander's, not the pendulum's
+
+
+def test_the_tasks_sizes_and_bounds_are_the_environments_spaces():
+    for t, make in ((task.PENDULUM, envs.make_pendulum), (task.LANDER, envs.make_lander),
+                    (task.LANDER_FLIGHT, envs.make_lander)):
+        env = make()
+        assert (t.obs_size, t.input_size) == (env.observation_space.shape[0], env.action_space.shape[0]), t.name
+        np.testing.assert_array_equal(t.umax, env.action_space.high)
+        env.close()
+
+
+def test_no_environment_is_made_when_the_tasks_are_imported():
+    import subprocess
+    import sys
+
+    code = ("import gymnasium, dkrc_lib.control.task; made = []; orig = gymnasium.make\n"
+            "import importlib; gymnasium.make = lambda *a, **k: made.append(a) or orig(*a, **k)\n"
+            "importlib.reload(dkrc_lib.control.task); print(len(made))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "0"

@@ -131,7 +131,7 @@ def test_faithful_controllers_train_their_own_model(tiny_profile, data_dir):
 
 def test_dkrc_local_is_built_on_the_profiles_data(tiny_profile):
     c = registry.load("dkrc-local-mpc", "tiny", 0)
-    assert isinstance(c, policies.LocalMPC) and c.cost == "angle" and c.train_samples == 200
+    assert isinstance(c, policies.LocalMPC) and c.cost.name == "angle" and c.train_samples == 200
     data = local.local_dkrc_data("tiny", 0)
     assert c.local.n_samples == data.n == 200 and c.local.k == 128
     np.testing.assert_array_equal(c.local.M_global, local.LocalModel(data, k=128).M_global)

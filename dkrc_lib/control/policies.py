@@ -27,9 +27,9 @@ from functools import partial
 
 import numpy as np
 
-from ..config import check_choice, check_int, check_positive
+from ..config import check_int, check_positive
 from ..envs import GOAL_OBS, MAX_TORQUE, obs_to_state, unit_circle
-from ..models.costs import OBS_Q, TORQUE_R, angle_stage_cost
+from ..models.costs import OBS_Q, TORQUE_R
 from .estimate import CANDIDATES, CHOSEN, ModelKalman
 from .ilqr import ilqr
 from .lqr import dlqr
@@ -134,7 +134,7 @@ class _BilinearPlanner(Policy):
     """
 
     def __init__(self, model, horizon: int | None, cost: str | None, task: Task, override: bool, estimator):
-        self.cost = task.check_cost(cost)
+        self.cost = task.cost(cost)
         task.check_model(model, type(self).__name__)
         self.model, self.task = model, task
         self.horizon = check_int("horizon", task.horizon if horizon is None else horizon)
@@ -161,7 +161,7 @@ class _BilinearPlanner(Policy):
         return np.zeros((self.horizon, self.model.m)) if shifted is None else shifted
 
     def _stage(self, z) -> tuple[np.ndarray, np.ndarray]:
-        return self.task.stage(self.model.state_of(z), self.cost)
+        return self.cost.quadratic(self.model.state_of(z))
 
     def act(self, obs):
         x = self.task.read(obs, self.reading)
@@ -222,9 +222,9 @@ class BilinearRTI(_BilinearPlanner):
     def _plan(self, z0) -> np.ndarray:
         """The first input of one QP along the shifted plan."""
         z_bar, As, Bs, cs = self.model.linearise_along(z0, self.nominal_inputs())
-        stage = None if self.cost == "obs" else self._stage(z_bar)
-        terminal = self.task.terminal_cost(self.model.state_of(z_bar[-1]), self.cost)
-        slope = self.task.input_slope(self.cost)
+        stage = self._stage(z_bar) if self.cost.time_varying else None  # else the QP's own weight
+        terminal = self.cost.terminal(self.model.state_of(z_bar[-1]))
+        slope = self.cost.input_slope
         self.iterations_used.append(1)
         return self.mpc.solve_ltv(z0, As, Bs, cs, stage, terminal,
                                   None if slope is None else np.tile(slope, (self.horizon, 1)))
@@ -247,8 +247,8 @@ class BilinearILQR(_BilinearPlanner):
                  first_iterations: int = 30, tol: float = 1e-3, directions: bool = False, task: Task = PENDULUM,
                  override: bool = True, estimator=None, terminal_value=None):
         super().__init__(model, horizon, cost, task, override, estimator)
-        if task.terminal_cost(task.goal, self.cost) is not None:
-            raise ValueError(f"the cost {self.cost!r} needs a terminal cost iterative LQR does not take: "
+        if self.cost.terminal(task.goal) is not None:
+            raise ValueError(f"the cost {self.cost.name!r} needs a terminal cost iterative LQR does not take: "
                              "plan it with BilinearRTI")
         self.iterations = check_int("iterations", iterations)
         self.first_iterations = check_int("first_iterations", first_iterations)
@@ -309,7 +309,7 @@ class BilinearILQR(_BilinearPlanner):
         """The cost the planner minimises, of states z (H+1, n) and inputs us (H, m): the task's stage
         cost of steps 1..H-1, the terminal value (``z_H^T P z_H``, or :attr:`terminal_value`'s) and
         the input cost."""
-        stage = self.task.stage_cost(self.model.state_of(z[1:self.horizon]), self.cost)
+        stage = self.cost.value(self.model.state_of(z[1:self.horizon]))
         end = float(z[-1] @ self.P @ z[-1]) if self.terminal_value is None else self.terminal_value.value(z[-1])
         return stage + end + float(np.sum(self.R * us**2))
 
@@ -371,7 +371,7 @@ class LocalMPC(Policy):
 
     def __init__(self, local, horizon: int = MPC_HORIZON, cost: str = "obs",
                  train_samples: int = 0, train_seconds: float = 0.0, backend: str = "osqp"):
-        self.cost = check_choice("cost", cost, ("obs", "angle"))
+        self.cost = PENDULUM.cost(cost)
         self.local = local
         A0, B0, _ = local.fit(GOAL_OBS[None])
         self.horizon = check_int("horizon", horizon)
@@ -392,7 +392,7 @@ class LocalMPC(Policy):
         x0 = unit_circle(_obs(obs))  # always on the circle, whatever its reading
         points = self.linearisation_points(x0)
         As, Bs, cs = self.local.fit(points)
-        stage = angle_stage_cost(points) if self.cost == "angle" else None
+        stage = self.cost.quadratic(points) if self.cost.time_varying else None  # else the QP's own weight
         return self.mpc.solve_ltv(x0 - GOAL_OBS, As, Bs, cs, stage).astype(np.float32)
 
     def planned_obs(self) -> np.ndarray | None:

@@ -2,7 +2,7 @@
 
 One :class:`Task` per system and coding holds the map from an observation to the learned model's
 coordinates, the goal, the stage cost, the input bounds and the map from planned inputs to actions,
-with the sizes read from the environment's spaces. The MPCs of :mod:`dkrc_lib.control.policies`
+with the sizes of the environment's spaces (no environment is made at import). The MPCs of :mod:`dkrc_lib.control.policies`
 (``LiftedMPC``, ``BilinearRTI``) are written once against it, for both systems:
 
 ===================  ==========================================================================
@@ -28,12 +28,12 @@ from typing import Callable
 import numpy as np
 
 from ..config import check_choice
-from ..envs import (COST_THETA, COST_THETADOT, COST_TORQUE, FLIGHT_GOAL, GOAL_OBS, LANDER_GOAL, actions_from_inputs,
-                    check_lander_obs, flight_obs, make_lander, make_pendulum, obs_to_state, unit_circle)
+from ..envs import (COST_THETA, COST_THETADOT, COST_TORQUE, FLIGHT_GOAL, GOAL_OBS, LANDER_ACT, LANDER_GOAL, LANDER_OBS,
+                    MAX_TORQUE, actions_from_inputs, check_lander_obs, flight_obs, obs_to_state, unit_circle)
 from ..models.costs import FUEL_SLOPE, OBS_Q, angle_stage_cost, flight_terminal_cost
 from .policy import READINGS, check_obs, on_circle
 
-__all__ = ["Task", "PENDULUM", "LANDER", "LANDER_FLIGHT", "LANDER_HORIZON", "LANDER_Q", "LANDER_R",
+__all__ = ["Task", "StageCost", "QuadraticCost", "AngleCost", "RewardCost", "PENDULUM", "LANDER", "LANDER_FLIGHT", "LANDER_HORIZON", "LANDER_Q", "LANDER_R",
            "MPC_HORIZON"]
 
 MPC_HORIZON = 30
@@ -45,6 +45,84 @@ LANDER_Q = np.diag([5.0, 1.0, 1.0, 1.0, 1.0, 0.1])
 velocity): the pad's centre at rest. Chosen on the development games (seeds 0 and 1)."""
 LANDER_R = np.array([0.1, 0.1])
 """Input weights (main, side)."""
+
+
+class StageCost:
+    """A planner's cost of the model's coordinates ``x`` (points (h, d)), with what a planner needs
+    of it: :meth:`quadratic`, its quadratic model around each point as ``(Ws (h, d, d), qs (h, d))``
+    on ``e = x - goal`` (``time_varying`` False: the constant weight ``Q`` of the task, which the
+    QP keeps); :meth:`value`, the exact cost summed over the points; :meth:`terminal`, a terminal
+    cost of its own around the plan's last point (None: the planner's terminal weight); and
+    :attr:`input_slope`, a cost linear in the planned inputs per step (None: none)."""
+
+    name: str = ""
+    time_varying = True
+    input_slope: np.ndarray | None = None
+
+    def quadratic(self, x) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def value(self, x) -> float:
+        raise NotImplementedError
+
+    def terminal(self, x) -> tuple[np.ndarray, np.ndarray] | None:
+        return None
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r})"
+
+
+class QuadraticCost(StageCost):
+    """``"obs"``: ``(x - goal)^T Q (x - goal)``, its own quadratic model everywhere."""
+
+    name, time_varying = "obs", False
+
+    def __init__(self, Q, goal):
+        self.Q, self.goal = np.asarray(Q, dtype=float), np.asarray(goal, dtype=float)
+
+    def quadratic(self, x):
+        return np.repeat(self.Q[None], len(x), 0), np.zeros((len(x), len(self.goal)))
+
+    def value(self, x) -> float:
+        e = x - self.goal
+        return float(np.einsum("hi,ij,hj->", e, self.Q, e))
+
+
+class AngleCost(StageCost):
+    """The pendulum's ``"angle"``: the environment's own ``COST_THETA th^2 + COST_THETADOT thdot^2`` on
+    the angle of ``(cos, sin)``, made quadratic around each point
+    (:func:`~dkrc_lib.models.costs.angle_stage_cost`)."""
+
+    name = "angle"
+
+    def quadratic(self, x):
+        return angle_stage_cost(x)
+
+    def value(self, x) -> float:
+        th, thd = obs_to_state(x)
+        return float(np.sum(COST_THETA * th**2 + COST_THETADOT * thd**2))
+
+
+class RewardCost(StageCost):
+    """The lander's ``"reward"``: over a plan of H steps the reward's shaping sums to the potential
+    at its end minus that at its start, so its cost is ``-phi(x_H)``
+    (:func:`~dkrc_lib.models.costs.flight_terminal_cost`, a terminal cost) plus the fuel, linear in
+    the engine powers (:data:`~dkrc_lib.models.costs.FUEL_SLOPE`); its stage terms are zero."""
+
+    name = "reward"
+
+    def __init__(self, size: int):
+        self.size = size
+        self.input_slope = FUEL_SLOPE.copy()
+
+    def quadratic(self, x):
+        return np.zeros((len(x), self.size, self.size)), np.zeros((len(x), self.size))
+
+    def value(self, x) -> float:
+        return 0.0
+
+    def terminal(self, x):
+        return flight_terminal_cost(x)
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,8 +155,8 @@ class Task:
     """The MPCs' terminal weight (:class:`~dkrc_lib.control.mpc.MPC`): ``"riccati"`` or ``"double"``."""
     shown: int
     """The first ``shown`` model coordinates are those a plan is drawn in."""
-    costs: tuple[str, ...]
-    """The stage costs a planner can use; the first is the default."""
+    costs: tuple[StageCost, ...]
+    """The stage costs a planner can use (:class:`StageCost`); the first is the default."""
     _coordinates: Callable[[np.ndarray], np.ndarray] = field(repr=False)
     _check: Callable[[np.ndarray], np.ndarray] = field(repr=False)
     _action: Callable[[np.ndarray], np.ndarray] = field(repr=False)
@@ -113,40 +191,18 @@ class Task:
         return None if self._override is None else self._override(obs)
 
     # -- cost ------------------------------------------------------------------------------------
-    def check_cost(self, cost: str | None) -> str:
-        """``cost`` checked against :attr:`costs` (None: the default)."""
-        return self.costs[0] if cost is None else check_choice("cost", cost, self.costs)
+    def cost(self, name: str | None = None) -> StageCost:
+        """The stage cost called ``name`` (None: the default, the first of :attr:`costs`).
 
-    def stage(self, x, cost: str) -> tuple[np.ndarray, np.ndarray]:
-        """The stage cost around each point ``x`` (h, model_size) as ``(Ws (h, d, d), qs (h, d))``:
-        ``e^T W_k e + q_k^T e`` in ``e = x - goal`` (exact for the quadratic cost)."""
-        if cost == "angle":
-            return angle_stage_cost(x)
-        if cost == "reward":  # the reward's stage terms telescope into its terminal cost
-            return np.zeros((len(x), self.model_size, self.model_size)), np.zeros((len(x), self.model_size))
-        return np.repeat(self.Q[None], len(x), 0), np.zeros((len(x), self.model_size))
-
-    def terminal_cost(self, x, cost: str) -> tuple[np.ndarray, np.ndarray] | None:
-        """The terminal cost around the plan's last point ``x`` (model_size,) as ``(W, q)`` on
-        ``x - goal``, or None for the planner's own terminal weight. The lander's ``"reward"``: over
-        a plan of H steps the reward's shaping sums to the potential at its end minus that at its
-        start, so its cost is ``-phi(x_H)`` (:func:`~dkrc_lib.models.costs.flight_terminal_cost`)
-        plus the fuel of :meth:`input_slope`."""
-        return flight_terminal_cost(x) if cost == "reward" else None
-
-    def input_slope(self, cost: str) -> np.ndarray | None:
-        """A cost linear in the planned inputs, (input_size,) per step (the reward's fuel), or None."""
-        return FUEL_SLOPE.copy() if cost == "reward" else None
-
-    def stage_cost(self, x, cost: str) -> float:
-        """The exact stage cost summed over the points ``x`` (h, model_size)."""
-        if cost == "angle":
-            th, thd = obs_to_state(x)
-            return float(np.sum(COST_THETA * th**2 + COST_THETADOT * thd**2))
-        if cost == "reward":
-            return 0.0
-        e = x - self.goal
-        return float(np.einsum("hi,ij,hj->", e, self.Q, e))
+        Raises
+        ------
+        ValueError
+            If the task has no such cost.
+        """
+        if name is None:
+            return self.costs[0]
+        by_name = {c.name: c for c in self.costs}
+        return by_name[check_choice("cost", name, tuple(by_name))]
 
     def check_model(self, model, who: str) -> None:
         """Refuse a model of other sizes than the task's."""
@@ -155,18 +211,11 @@ class Task:
                              f"{self.input_size} inputs, got {model.d} and {model.m}")
 
 
-def _spaces(env) -> tuple[int, int, np.ndarray]:
-    obs, act = env.observation_space.shape[0], env.action_space.shape[0]
-    high = np.asarray(env.action_space.high, dtype=float)
-    env.close()
-    return obs, act, high
-
-
 def _pendulum() -> Task:
-    obs, act, high = _spaces(make_pendulum())
+    obs, act, high = len(GOAL_OBS), 1, np.array([MAX_TORQUE])  # Pendulum-v1's spaces (tests/test_control_stack.py)
     return Task("pendulum", obs, act, obs, GOAL_OBS.copy(), OBS_Q, np.full(act, COST_TORQUE), high, MPC_HORIZON,
-                "riccati", obs, ("angle", "obs"), _coordinates=lambda x: x, _check=check_obs,
-                _action=lambda u: np.clip(u, -high, high).astype(np.float32),
+                "riccati", obs, (AngleCost(), QuadraticCost(OBS_Q, GOAL_OBS)), _coordinates=lambda x: x,
+                _check=check_obs, _action=lambda u: np.clip(u, -high, high).astype(np.float32),
                 _on_manifold=on_circle)
 
 
@@ -185,14 +234,17 @@ def _cut_on_touchdown(obs) -> np.ndarray | None:
 
 
 def _landers() -> tuple[Task, Task]:
-    obs, act, high = _spaces(make_lander())
-    raw = Task("lander", obs, act, obs, LANDER_GOAL.copy(), _padded(LANDER_Q, obs), LANDER_R, high, LANDER_HORIZON,
-               "riccati", 6, ("obs",), _coordinates=lambda x: x, _check=check_lander_obs,
-               _action=lambda u: np.clip(u, -high, high).astype(np.float32))
+    obs, act, high = LANDER_OBS, LANDER_ACT, np.ones(LANDER_ACT)  # LunarLander-v3's (continuous) spaces
+    Q_raw = _padded(LANDER_Q, obs)
+    raw = Task("lander", obs, act, obs, LANDER_GOAL.copy(), Q_raw, LANDER_R, high, LANDER_HORIZON,
+               "riccati", 6, (QuadraticCost(Q_raw, LANDER_GOAL),), _coordinates=lambda x: x,
+               _check=check_lander_obs, _action=lambda u: np.clip(u, -high, high).astype(np.float32))
     size = FLIGHT_GOAL.shape[0]
-    flight = Task("lander-flight", obs, act, size, FLIGHT_GOAL.copy(), _padded(LANDER_Q, size), LANDER_R, high,
-                  LANDER_HORIZON, "double", 6, ("obs", "reward"), _coordinates=flight_obs, _check=check_lander_obs,
-                  _action=actions_from_inputs, _override=_cut_on_touchdown)
+    Q_flight = _padded(LANDER_Q, size)
+    flight = Task("lander-flight", obs, act, size, FLIGHT_GOAL.copy(), Q_flight, LANDER_R, high,
+                  LANDER_HORIZON, "double", 6, (QuadraticCost(Q_flight, FLIGHT_GOAL), RewardCost(size)),
+                  _coordinates=flight_obs, _check=check_lander_obs, _action=actions_from_inputs,
+                  _override=_cut_on_touchdown)
     return raw, flight
 
 
