@@ -233,3 +233,29 @@ def test_no_comparative_rule_counts_a_method_that_fails_every_game_for_the_claim
     # the same two success rates in both orders: DKRC the more robust one way only
     one_way, other_way = V.robust_noise(won, lost, lead_won), V.robust_noise(lost, won, lead_lost)
     assert sorted([one_way.verdict, other_way.verdict]) == ["not reproduced", "reproduced"]
+
+
+def test_no_comparative_rule_gives_reproduced_for_both_orders_of_the_same_two_measurements():
+    """Swapping DKRC's and DDPG's measurements turns a share into its complement, a ratio into its
+    inverse and a difference into its negative: a rule that gave *reproduced* both ways would not
+    be comparing the two methods."""
+    def swapped(x):  # the share of games for which the statement holds about the other method
+        return iv(1 - x.high, 1 - x.low)
+
+    n = 200
+    for claim in ("similar-strategies", "ddpg-faster-right", "ddpg-smaller-torque"):
+        for share in (iv(0.6, 0.9), iv(0.52, 0.99), iv(0.3, 0.7)):
+            both = [V.most_games(claim, x, n).verdict for x in (share, swapped(share))]
+            assert both.count("reproduced") <= 1, (claim, share, both)
+    for ratio in (iv(1.12, 1.3), iv(1.5, 3.0), iv(0.9, 1.2)):
+        both = [V.deployment_patterns(x, n).verdict for x in (ratio, iv(1 / ratio.high, 1 / ratio.low))]
+        assert both.count("reproduced") <= 1, (ratio, both)
+    for diff in (iv(-0.5, -0.1), iv(-3.0, -0.01), iv(-0.2, 0.3)):
+        neg = iv(-diff.high, -diff.low)
+        both = [V.energy_lower(x, x, n).verdict for x in (diff, neg)]
+        assert both.count("reproduced") <= 1, (diff, both)
+    won, lost = iv(0.97, 1.0), iv(0.0, 0.05)
+    for lead in (iv(0.3, 0.9), iv(0.9, 1.0)):
+        both = [V.dkrc_less_training(won, lead).verdict,
+                V.dkrc_less_training(lost, iv(-lead.high, -lead.low)).verdict]
+        assert both.count("reproduced") <= 1, (lead, both)
