@@ -15,7 +15,7 @@ def test_with_the_riccati_value_as_terminal_cost_a_plan_of_any_horizon_is_the_in
     A, B = np.array([[1.0, dt], [0.0, 1.0]]), np.array([[0.5 * dt**2], [dt]])
     Q, R = np.diag([1.0, 0.1]), np.array([0.01])
     K, P, _ = lqr.dlqr(A, B, Q, np.diag(R))
-    terminal = value.QuadraticValue(P)
+    terminal = ilqr.QuadraticValue(P)
     stage = lambda z: (np.repeat(Q[None], len(z), 0), np.zeros((len(z), 2)))  # noqa: E731
 
     def cost(z, u):  # the stage cost of z_0 is a constant, left out as the planner does

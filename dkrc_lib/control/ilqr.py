@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-__all__ = ["Plan", "ilqr", "rollout", "compile_passes"]
+__all__ = ["Plan", "QuadraticValue", "ilqr", "rollout", "compile_passes"]
 
 
 @dataclass
@@ -63,21 +63,35 @@ def rollout(step, z0, us) -> np.ndarray:
     return z
 
 
-def _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg, terminal=None):
+class QuadraticValue:
+    """The terminal cost ``z^T P z`` as a value object (what :func:`ilqr` ends a plan on unless given
+    another): with the Riccati solution as ``P``, a plan of any horizon solves the infinite-horizon
+    linear-quadratic problem."""
+
+    def __init__(self, P):
+        self.P = np.asarray(P, dtype=float)
+
+    def value(self, z) -> float:
+        z = np.asarray(z, dtype=float)
+        return float(z @ self.P @ z)
+
+    def derivatives(self, z) -> tuple[np.ndarray, np.ndarray]:
+        """Gradient (n,) and Hessian (n, n) of :meth:`value` at ``z``."""
+        return 2.0 * self.P @ np.asarray(z, dtype=float), 2.0 * self.P
+
+
+def _backward(As, Bs, C, Ws, qs, z, u, terminal, R, umax, reg):
     """The gains (k (H, m), K (H, m, n)) of the LQ problem around (z, u); the stage cost of step 0 is a
-    constant (the state is given) and is left out, as in :class:`dkrc_lib.control.mpc.MPC`. The
-    terminal cost is ``z^T P z``, or ``terminal``'s (its ``derivatives`` at ``z_H``)."""
-    H, n = As.shape[0], As.shape[1]
+    constant (the state is given) and is left out, as in :class:`dkrc_lib.control.mpc.MPC`; the
+    terminal cost's ``derivatives`` at ``z_H`` start the pass."""
+    H = As.shape[0]
     m = Bs.shape[2]
     y = z[:H] @ C.T
     WC = Ws @ C  # (H, p, n)
     lx = 2.0 * np.matmul(y[:, None, :], WC)[:, 0] + qs @ C
     lxx = 2.0 * (C.T @ WC)
     lx[0], lxx[0] = 0.0, 0.0
-    if terminal is None:
-        Vx, Vxx = 2.0 * P @ z[H], 2.0 * P
-    else:
-        Vx, Vxx = (np.ascontiguousarray(a, dtype=float) for a in terminal.derivatives(z[H]))
+    Vx, Vxx = (np.ascontiguousarray(a, dtype=float) for a in terminal.derivatives(z[H]))
     if m == 1:
         return _backward_one(np.ascontiguousarray(As), np.ascontiguousarray(Bs[:, :, 0]), lx, lxx, Vx, Vxx,
                              np.ascontiguousarray(u[:, 0]), float(2.0 * R[0] + reg), float(R[0]), float(umax[0]))
@@ -234,12 +248,13 @@ def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, to
     P, R, umax, C
         Terminal weight (n, n), input weights (m,), bounds (m,) and output map (p, n).
     terminal
-        A terminal cost other than ``z^T P z`` (then ``P`` is not used): an object whose
+        A terminal cost other than ``z^T P z`` (:class:`QuadraticValue`; then ``P`` is not used): an object whose
         ``derivatives(z)`` gives its gradient (n,) and a positive semidefinite Hessian (n, n) at the
         plan's last state (:mod:`dkrc_lib.control.value`); ``cost`` must include its value.
     iterations, tol
         At most ``iterations`` backward passes; stop when no input moved by more than ``tol``.
     """
+    terminal = QuadraticValue(P) if terminal is None else terminal
     step = model.step
     N = getattr(model, "N", None)
     R, umax = np.asarray(R, float).reshape(-1), np.asarray(umax, float).reshape(-1)
@@ -258,7 +273,7 @@ def ilqr(model, z0, u_init, cost, stage, P, R, umax, C, iterations: int = 10, to
     for done in range(1, iterations + 1):
         As, Bs, _ = model.linearise(z[:-1], u)
         Ws, qs = stage(z[:-1])
-        k, K = _backward(As, Bs, C, Ws, qs, z, u, P, R, umax, reg, terminal)
+        k, K = _backward(As, Bs, C, Ws, qs, z, u, terminal, R, umax, reg)
         for a in steps:
             if bilinear is None:
                 u_new, z_new = _feedback(step, z, u, k, K, a, umax)

@@ -31,7 +31,7 @@ from ..config import check_int, check_positive
 from ..envs import GOAL_OBS, MAX_TORQUE, obs_to_state, unit_circle
 from ..models.costs import OBS_Q, TORQUE_R
 from .estimate import CANDIDATES, CHOSEN, ModelKalman
-from .ilqr import ilqr
+from .ilqr import QuadraticValue, ilqr
 from .lqr import dlqr
 from .mpc import MPC, terminal_weight
 from .policy import Policy, check_obs as _obs
@@ -254,13 +254,13 @@ class BilinearILQR(_BilinearPlanner):
         self.first_iterations = check_int("first_iterations", first_iterations)
         self.tol = check_positive("tol", tol)
         self.directions = bool(directions)
-        self.terminal_value = terminal_value
         A, B, Cz, Q = (np.atleast_2d(np.asarray(M, dtype=float)) for M in (model.A, model.B, model.C_z, task.Q))
         m = B.shape[1]
         self.R = np.broadcast_to(np.asarray(task.R, dtype=float).reshape(-1), (m,)).copy()
         self.umax = np.broadcast_to(np.asarray(task.umax, dtype=float).reshape(-1), (m,)).copy()
         self.Qz = Cz.T @ Q @ Cz
         self.P, _ = terminal_weight(A, B, self.Qz, self.R, task.terminal)
+        self.terminal_value = QuadraticValue(self.P) if terminal_value is None else terminal_value
         try:  # the model's LQR at the goal: a first plan that holds the goal where it can
             self._K = dlqr(model.A, model.B, self.Qz + 1e-8 * np.eye(model.n), np.diag(self.R))[0]
         except Exception:  # no stabilising solution: no such first plan
@@ -310,8 +310,7 @@ class BilinearILQR(_BilinearPlanner):
         cost of steps 1..H-1, the terminal value (``z_H^T P z_H``, or :attr:`terminal_value`'s) and
         the input cost."""
         stage = self.cost.value(self.model.state_of(z[1:self.horizon]))
-        end = float(z[-1] @ self.P @ z[-1]) if self.terminal_value is None else self.terminal_value.value(z[-1])
-        return stage + end + float(np.sum(self.R * us**2))
+        return stage + self.terminal_value.value(z[-1]) + float(np.sum(self.R * us**2))
 
     def _plan(self, z0) -> np.ndarray:
         """The first input of the plan iterated from the shifted one (from every guess, at a game's

@@ -26,7 +26,7 @@ from ..config import check_int
 from ..envs import MAX_SPEED, MAX_TORQUE, obs_to_state, state_to_obs
 from .optimal import ValueGrid, solve_dp
 
-__all__ = ["value_iteration", "model_transition", "TerminalValue", "QuadraticValue"]
+__all__ = ["value_iteration", "model_transition", "TerminalValue"]
 
 CHUNK = 65_536
 """States a model predicts at once in :func:`model_transition` (its lift's activations fit in memory)."""
@@ -54,10 +54,10 @@ def model_transition(model):
         def step(z, u):
             return model._f(z + model.goal, u) - model.goal
     elif getattr(model, "N", None) is not None:
-        A, b, N = (np.asarray(x, float) for x in (model.A, model.B[:, 0], model.N[0]))
+        from ..learn.bilinear import _step as bilinear_step  # the training's batched step
 
         def step(z, u):
-            return z @ A.T + u[:, None] * (z @ N.T + b)
+            return bilinear_step(model.A, model.B, model.N, z, u[:, None])
     else:
         raise ValueError(f"model_transition cannot step a {type(model).__name__} as a batch")
 
@@ -79,22 +79,6 @@ def value_iteration(predict, n_theta: int, n_thetadot: int, n_actions: int = 41,
     ``predict`` (:func:`model_transition`), with Gymnasium's cost: the grid, torques and
     interpolation of the optimum's :func:`~dkrc_lib.control.optimal.solve_dp`."""
     return solve_dp(n_theta, n_thetadot, n_actions, steps, predict=predict)
-
-
-class QuadraticValue:
-    """The terminal cost ``z^T P z`` of a linear-quadratic problem as a value object: with the
-    Riccati solution as ``P``, a planner of any horizon solves the infinite-horizon problem."""
-
-    def __init__(self, P):
-        self.P = np.asarray(P, dtype=float)
-
-    def value(self, z) -> float:
-        z = np.asarray(z, dtype=float)
-        return float(z @ self.P @ z)
-
-    def derivatives(self, z) -> tuple[np.ndarray, np.ndarray]:
-        """Gradient (n,) and Hessian (n, n) of :meth:`value` at ``z``."""
-        return 2.0 * self.P @ np.asarray(z, dtype=float), 2.0 * self.P
 
 
 class TerminalValue:
